@@ -1,0 +1,1 @@
+"""hushtune services: optimizers, baseline, studies, store, executors and the CLI."""
