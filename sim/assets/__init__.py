@@ -1,0 +1,1 @@
+"""Packaged data: rotor geometry and polars, missions, reference gains, measurements, trained weights."""
