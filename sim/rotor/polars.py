@@ -1,0 +1,131 @@
+"""360-degree airfoil polars: parse AeroDyn v13 files, interpolate Cl and Cd in alpha.
+
+The files in `sim/assets/airfoils/` (QBlade, Re = 1e5) hold, after a 14-line
+header, rows `alpha_deg Cl Cd` from -180 to +180 deg on a non-uniform grid.
+We resample each polar once with a shape-preserving cubic (PCHIP, no
+overshoot at stall) onto a uniform 0.1 deg grid, so that the BEMT kernel
+looks values up in O(1) with linear interpolation and the forces are smooth
+in the operating point.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numba as nb
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+from sim.rotor.geometry import ASSETS
+
+AIRFOIL_DIR = ASSETS / "airfoils"
+_HEADER_LINES = 14
+_STEP_DEG = 0.1
+
+
+@dataclass(frozen=True)
+class PolarTable:
+    """Polars of several airfoils on one uniform alpha grid.
+
+    Attributes:
+        names: airfoil names, one per row of `cl` / `cd`.
+        alpha0: first grid angle [rad] (= -pi).
+        dalpha: grid step [rad].
+        cl: lift coefficient, shape (n_airfoils, n_alpha).
+        cd: drag coefficient, shape (n_airfoils, n_alpha).
+    """
+
+    names: tuple[str, ...]
+    alpha0: float
+    dalpha: float
+    cl: np.ndarray
+    cd: np.ndarray
+
+    def coefficients(self, name: str, alpha: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """Cl, Cd of airfoil `name` at angle(s) of attack `alpha` [rad] (any real, wrapped)."""
+        try:
+            k = self.names.index(name)
+        except ValueError:
+            raise ValueError(f"name: unknown airfoil {name!r}; have {list(self.names)}") from None
+        a = np.asarray(alpha, dtype=float)
+        cl = np.empty(a.shape)
+        cd = np.empty(a.shape)
+        for idx in np.ndindex(a.shape):
+            cl[idx], cd[idx] = _lookup(self.cl[k], self.cd[k], self.alpha0, self.dalpha, float(a[idx]))
+        return cl, cd
+
+
+def read_aerodyn(path: Path | str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Parse an AeroDyn v13 polar file.
+
+    Args:
+        path: the `.dat` file.
+
+    Returns:
+        (alpha [deg], Cl, Cd), each shape (n,), alpha strictly increasing from -180 to 180.
+
+    Raises:
+        ValueError: if the table is malformed or does not cover -180..180 deg.
+    """
+    rows = []
+    lines = Path(path).read_text().splitlines()
+    for line in lines[_HEADER_LINES:]:
+        parts = line.split()
+        if not parts:
+            continue
+        if parts[0].upper() == "EOT":
+            break
+        rows.append([float(p) for p in parts[:3]])
+    table = np.asarray(rows, dtype=float)
+    if table.ndim != 2 or table.shape[1] != 3 or len(table) < 10:
+        raise ValueError(f"{path}: expected rows 'alpha Cl Cd' after a {_HEADER_LINES}-line header")
+    alpha, cl, cd = table.T
+    if np.any(np.diff(alpha) <= 0) or alpha[0] > -180 + 1e-9 or alpha[-1] < 180 - 1e-9:
+        raise ValueError(f"{path}: alpha must increase strictly from -180 to 180 deg")
+    return alpha, cl, cd
+
+
+def resample_polar(alpha_deg: np.ndarray, cl: np.ndarray, cd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """PCHIP-resample one polar onto the uniform grid -180..180 deg step 0.1 deg."""
+    grid = np.linspace(-180.0, 180.0, round(360.0 / _STEP_DEG) + 1)
+    return PchipInterpolator(alpha_deg, cl)(grid), PchipInterpolator(alpha_deg, cd)(grid)
+
+
+@lru_cache(maxsize=8)
+def load_polars(names: tuple[str, ...] = ("NACA_4412", "GOE_450", "GOE_408")) -> PolarTable:
+    """Load and resample the named airfoils from `sim/assets/airfoils/` (cached).
+
+    Raises:
+        ValueError: if an airfoil file is missing.
+    """
+    cls, cds = [], []
+    for name in names:
+        path = AIRFOIL_DIR / f"{name}.dat"
+        if not path.is_file():
+            raise ValueError(f"airfoil: no polar file for {name!r} in {AIRFOIL_DIR}")
+        c_l, c_d = resample_polar(*read_aerodyn(path))
+        cls.append(c_l)
+        cds.append(c_d)
+    cl = np.ascontiguousarray(np.vstack(cls))
+    cd = np.ascontiguousarray(np.vstack(cds))
+    cl.setflags(write=False)
+    cd.setflags(write=False)
+    return PolarTable(tuple(names), -math.pi, math.radians(_STEP_DEG), cl, cd)
+
+
+@nb.njit(cache=True)
+def _lookup(cl: np.ndarray, cd: np.ndarray, alpha0: float, dalpha: float, alpha: float) -> tuple:
+    """Linear lookup on the uniform grid; alpha [rad] is wrapped into [-pi, pi)."""
+    a = (alpha + math.pi) % (2.0 * math.pi) - math.pi
+    x = (a - alpha0) / dalpha
+    i = math.floor(x)
+    n = cl.shape[0]
+    if i < 0:
+        i = 0
+    if i > n - 2:
+        i = n - 2
+    w = x - i
+    return cl[i] * (1.0 - w) + cl[i + 1] * w, cd[i] * (1.0 - w) + cd[i + 1] * w
