@@ -1,0 +1,130 @@
+"""The FastAPI application factory.
+
+`create_app()` wires the settings, the database, the routers under `/api/v1`, the error bodies,
+the body-size cap, optional CORS, the dashboard and the background runner of controller
+evaluations. Tests call it with their own `Store`; `hushtune serve` calls it with the settings.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+from fastapi.middleware.cors import CORSMiddleware
+from fastapi.routing import APIRoute
+
+from api.errors import COMMON_RESPONSES, install_error_handlers
+from api.limits import BodySizeLimit
+from api.settings import ApiSettings, get_api_settings
+from services.store.db import Store
+
+log = logging.getLogger("hushtune.api")
+
+API_PREFIX = "/api/v1"
+
+DESCRIPTION = """
+REST API of hushtune: submit noise-aware PID tuning studies, follow them, read their best
+controllers and evaluate controllers on other missions.
+
+Authenticate with `Authorization: Bearer <key>` (make a key with `hushtune apikey create`).
+Reads need the `read` scope (unless the server enables public read), writes need `write`;
+a study, campaign or controller can be changed only by the key that created it or an `admin` key.
+Every error has the body `{"error": {"status", "code", "message", "fields": [...]}}`.
+"""
+
+
+class _Runners:
+    """The evaluation runners of this process, woken together when an evaluation is queued."""
+
+    def __init__(self, runners: list) -> None:
+        self.runners = runners
+
+    def wake(self) -> None:
+        for r in self.runners:
+            r.wake()
+
+
+def _operation_id(route: APIRoute) -> str:
+    # Stable ids: the handler's name (unique across routers), not FastAPI's path-derived default.
+    return route.name
+
+
+def create_app(
+    settings: ApiSettings | None = None,
+    store: Store | None = None,
+    *,
+    run_evaluations: bool = True,
+) -> FastAPI:
+    """Build the application.
+
+    Args:
+        settings: API settings; default from the environment (`HUSHTUNE_*`).
+        store: an open database handle; default one made from `settings.database_url` (which
+            refuses a database whose schema is not at this code's migration head).
+        run_evaluations: start the background threads that run queued controller evaluations.
+
+    Returns:
+        The ASGI application.
+    """
+    from api.routes import campaigns, controllers, dashboard, evaluations, missions, studies, system, trials
+    from api.runner import EvaluationRunner
+    from api.seed import seed
+
+    settings = settings or get_api_settings()
+    own_store = store is None
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        if app.state.store is None:
+            from services.store import open_store
+
+            app.state.store = open_store(settings.database_url, pool_size=10)
+        seed(app.state.store)
+        runners = []
+        if run_evaluations:
+            runners = [
+                EvaluationRunner(app.state.store, settings) for _ in range(settings.api_evaluation_workers)
+            ]
+        for r in runners:
+            r.start()
+        app.state.runner = _Runners(runners) if runners else app.state.runner
+        try:
+            yield
+        finally:
+            for r in runners:
+                r.stop()
+            if own_store:
+                app.state.store.dispose()
+
+    app = FastAPI(
+        title="hushtune",
+        version="1.0.0",
+        description=DESCRIPTION,
+        lifespan=lifespan,
+        generate_unique_id_function=_operation_id,
+        docs_url="/docs",
+        redoc_url=None,
+        openapi_url="/openapi.json",
+    )
+    app.state.settings = settings
+    app.state.store = store
+    app.state.runner = None
+    install_error_handlers(app)
+
+    for module in (studies, trials, campaigns, controllers, evaluations, missions):
+        app.include_router(module.router, prefix=API_PREFIX, responses=COMMON_RESPONSES)
+    app.include_router(system.router)
+    app.include_router(dashboard.router)
+
+    if settings.api_cors_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.api_cors_origins,
+            allow_methods=["GET", "POST", "DELETE"],
+            allow_headers=["Authorization", "Content-Type"],
+        )
+    # Outermost, so an oversized body is refused before anything else reads it.
+    app.add_middleware(BodySizeLimit, max_bytes=settings.api_max_body_bytes)
+    return app

@@ -1,0 +1,141 @@
+"""`/studies`: submit, list, read, pause/resume/cancel, delete; convergence, best, events."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from fastapi import APIRouter, Query, Request, Response
+from fastapi.responses import StreamingResponse
+
+from api.deps import OwnedStudy, ReadKey, SettingsDep, StoreDep, StudyId, WriteKey
+from api.schemas.studies import (
+    BestPublic,
+    ConvergencePublic,
+    StudiesPublic,
+    StudyCreated,
+    StudyPublic,
+    StudyStatus,
+)
+from api.service import best as best_service
+from api.service import convergence as convergence_service
+from api.service import events as events_service
+from api.service import studies as service
+from api.service.views import study_public, study_summary
+from api.sse import MEDIA_TYPE
+from services.studies.spec import ALGORITHMS, StudySpec
+
+router = APIRouter(prefix="/studies", tags=["studies"])
+
+Algorithm = Literal[ALGORITHMS]  # type: ignore[valid-type]
+
+
+@router.post("", status_code=201, response_model=StudyCreated)
+def create_study(
+    spec: StudySpec, store: StoreDep, settings: SettingsDep, principal: WriteKey, response: Response
+) -> StudyCreated:
+    """Submit a study (a `StudySpec`; everything but name, algorithm and budget has a default)."""
+    study = service.create_study(store, spec, principal, settings.api_max_concurrent_studies_per_key)
+    response.headers["Location"] = f"/api/v1/studies/{study.id}"
+    return StudyCreated(**study_public(study).model_dump())
+
+
+@router.get("", response_model=StudiesPublic)
+def list_studies(
+    store: StoreDep,
+    principal: ReadKey,
+    status: StudyStatus | None = None,
+    algorithm: Algorithm | None = None,
+    campaign_id: Annotated[int | None, Query(ge=1, le=2**31 - 1)] = None,
+    owner_key_id: Annotated[int | None, Query(ge=1, le=2**31 - 1)] = None,
+    limit: Annotated[int, Query(ge=1, le=200)] = 50,
+    offset: Annotated[int, Query(ge=0, le=1_000_000)] = 0,
+) -> StudiesPublic:
+    """Studies, newest first, filtered by status, algorithm, campaign or owner."""
+    rows, count = service.list_studies(
+        store,
+        status=status,
+        algorithm=algorithm,
+        campaign_id=campaign_id,
+        owner_key_id=owner_key_id,
+        limit=limit,
+        offset=offset,
+    )
+    return StudiesPublic(
+        data=[study_summary(r) for r in rows],
+        count=count,
+        limit=limit,
+        offset=offset,
+        next_offset=offset + limit if offset + limit < count else None,
+    )
+
+
+@router.get("/{study_id}", response_model=StudyPublic)
+def get_study(study_id: StudyId, store: StoreDep, principal: ReadKey) -> StudyPublic:
+    """A study: spec, status and progress (evaluations, active time, evaluations/s, ETA, best)."""
+    study, number = service.get_study(store, study_id)
+    return study_public(study, number)
+
+
+@router.post("/{study_id}/pause", response_model=StudyPublic)
+def pause_study(study: OwnedStudy, store: StoreDep) -> StudyPublic:
+    """Pause a queued or running study (the scheduler stops at the next batch boundary)."""
+    return study_public(service.transition(store, study, "pause"))
+
+
+@router.post("/{study_id}/resume", response_model=StudyPublic)
+def resume_study(study: OwnedStudy, store: StoreDep) -> StudyPublic:
+    """Resume a paused study (409 for a completed, failed or cancelled one)."""
+    return study_public(service.transition(store, study, "resume"))
+
+
+@router.post("/{study_id}/cancel", response_model=StudyPublic)
+def cancel_study(study: OwnedStudy, store: StoreDep) -> StudyPublic:
+    """Cancel a study for good (its trials so far are kept)."""
+    return study_public(service.transition(store, study, "cancel"))
+
+
+@router.delete("/{study_id}", status_code=204, response_class=Response)
+def delete_study(study: OwnedStudy, store: StoreDep) -> Response:
+    """Delete a study and its trials (owner or admin; not while it runs)."""
+    service.delete_study(store, study)
+    return Response(status_code=204)
+
+
+@router.get("/{study_id}/convergence", response_model=ConvergencePublic)
+def get_convergence(
+    study_id: StudyId,
+    store: StoreDep,
+    principal: ReadKey,
+    x: Literal["evaluations", "wall_time"] = "evaluations",
+    points: Annotated[int, Query(ge=2, le=5000)] = 200,
+) -> ConvergencePublic:
+    """Best-so-far cost against evaluations or active wall time, downsampled to `points`."""
+    return convergence_service.convergence(store, study_id, x, points)
+
+
+@router.get("/{study_id}/best", response_model=BestPublic)
+def get_best(study_id: StudyId, store: StoreDep, principal: ReadKey) -> BestPublic:
+    """Best gains and their cost decomposition beside the warm start (or manual) baseline."""
+    return best_service.best_of_study(store, study_id)
+
+
+@router.get(
+    "/{study_id}/events",
+    response_class=StreamingResponse,
+    responses={200: {"content": {MEDIA_TYPE: {"schema": {"type": "string"}}}, "description": "Event stream"}},
+)
+def study_events(
+    study_id: StudyId,
+    request: Request,
+    store: StoreDep,
+    settings: SettingsDep,
+    principal: ReadKey,
+    max_seconds: Annotated[float | None, Query(gt=0, le=86_400)] = None,
+) -> StreamingResponse:
+    """Server-Sent Events: `progress` on every change, `best` on each new best, `end` when final."""
+    service.get_study(store, study_id)  # 404 before the stream starts
+    limit = min(max_seconds or settings.api_sse_max_s, settings.api_sse_max_s)
+    stream = events_service.study_stream(store, study_id, request, settings.api_sse_interval_s, limit)
+    return StreamingResponse(
+        stream, media_type=MEDIA_TYPE, headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"}
+    )

@@ -1,0 +1,1 @@
+"""Pydantic schemas: the public contract of the REST API (one family per resource)."""

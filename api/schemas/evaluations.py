@@ -1,0 +1,127 @@
+"""Controller evaluation schemas: the scenario asked for, results (paper Tables 6-7), trace, map."""
+
+from __future__ import annotations
+
+import datetime as dt
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from api.schemas.common import Page, PublicModel
+from services.studies.spec import TurbulenceSpec, WaypointSpec
+
+MAX_EVALUATION_SEEDS = 16
+
+
+class EvaluationCreate(BaseModel):
+    """Where and how to fly a controller: a mission by name or waypoints, turbulence and seeds."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    mission: str | list[WaypointSpec] = Field(
+        default="unseen_test", description="A mission name (packaged or stored) or a list of waypoints."
+    )
+    turbulence: TurbulenceSpec = Field(default_factory=TurbulenceSpec)
+    seeds: list[int] = Field(
+        default_factory=lambda: [0],
+        min_length=1,
+        max_length=MAX_EVALUATION_SEEDS,
+        description="Turbulence seeds; results are averaged over them.",
+    )
+    cost_weights: dict[str, float] | None = None
+
+    @field_validator("seeds")
+    @classmethod
+    def _seed_range(cls, value: list[int]) -> list[int]:
+        for i, s in enumerate(value):
+            if not 0 <= s <= 2**31 - 1:
+                raise ValueError(f"seeds[{i}] must be in [0, 2^31 - 1]")
+        if len(set(value)) != len(value):
+            raise ValueError("seeds must be distinct")
+        return value
+
+
+class EvaluationIndicators(PublicModel):
+    """The paper's indicators of a flight (Table 7), averaged over the seeds."""
+
+    mission_time_s: float | None
+    mean_power_w: float | None
+    mean_swl_db: float | None = Field(description="Mean source sound power level [dB].")
+    mean_spl_receivers_db: float | None = Field(
+        description="Mean SPL at the ground receivers inside the culling radius [dB] (first seed)."
+    )
+    waypoints_reached: float | None
+    n_waypoints: int | None
+    final_distance_m: float | None
+
+
+class SeedResult(PublicModel):
+    seed: int
+    cost: float
+    abort_reason: str | None
+
+
+class EvaluationLinks(PublicModel):
+    self: str
+    trace: str
+    noise_map: str
+
+
+class EvaluationPublic(PublicModel):
+    """A controller flown on a scenario: status, every cost term and the indicators."""
+
+    id: int
+    controller_id: int
+    status: Literal["queued", "running", "complete", "failed"]
+    mission: str
+    turbulence: bool
+    seeds: list[int]
+    scenario_key: str
+    cost: float | None
+    terms: dict[str, float | None]
+    indicators: EvaluationIndicators
+    per_seed: list[SeedResult]
+    error: str | None
+    owner_key_id: int | None
+    created_at: dt.datetime
+    completed_at: dt.datetime | None
+    links: EvaluationLinks
+
+
+class EvaluationsPublic(Page):
+    data: list[EvaluationPublic]
+
+
+class TracePublic(PublicModel):
+    """Time series of one flight, downsampled to at most `points` rows (columns as lists)."""
+
+    evaluation_id: int
+    seed: int
+    points: int
+    step_s: float = Field(description="Time between returned rows [s].")
+    t: list[float]
+    position: list[list[float]] = Field(description="[n][3] x, y, z [m].")
+    velocity: list[list[float]]
+    euler: list[list[float]] = Field(description="[n][3] roll, pitch, yaw [rad].")
+    rpm: list[list[float]] = Field(description="[n][4] rotor speeds [rpm].")
+    thrust: list[float] = Field(description="Total thrust [N].")
+    power: list[float] = Field(description="Electrical power [W].")
+    swl_db: list[float] = Field(description="Source broadband SWL [dB].")
+    waypoint_index: list[int]
+    waypoints: list[list[float]] = Field(description="The mission's waypoints [x, y, z].")
+
+
+class NoiseMapPublic(PublicModel):
+    """Ground noise map of one flight: time-averaged and maximum SPL per cell."""
+
+    evaluation_id: int
+    seed: int
+    x: list[float] = Field(description="Grid x [m].")
+    y: list[float] = Field(description="Grid y [m].")
+    spl_avg_db: list[list[float | None]] = Field(
+        description="[len(y)][len(x)] energy-mean SPL (Leq) [dB]; null: never heard."
+    )
+    spl_max_db: list[list[float | None]]
+    spl_avg_dba: list[list[float | None]] | None = None
+    spl_max_dba: list[list[float | None]] | None = None
+    mean_spl_receivers_db: float | None

@@ -1,0 +1,137 @@
+"""Study schemas: creation answer, public view with progress, listings, convergence and best."""
+
+from __future__ import annotations
+
+import datetime as dt
+from typing import Any, Literal
+
+from pydantic import Field
+
+from api.schemas.common import Page, PublicModel
+
+StudyStatus = Literal["queued", "running", "paused", "completed", "failed", "cancelled"]
+
+
+class StudyLinks(PublicModel):
+    """Where to go next for this study."""
+
+    self: str
+    trials: str
+    convergence: str
+    best: str
+    events: str
+
+
+class StudyProgress(PublicModel):
+    """How far a study is: budget used, rates and the best so far."""
+
+    evaluations_done: int = Field(description="Finished trials (complete + failed), charged to the budget.")
+    evaluations_complete: int
+    evaluations_failed: int
+    max_evaluations: int | None
+    active_seconds: float = Field(
+        description="Wall seconds the study has been driven, summed across restarts."
+    )
+    max_active_seconds: float | None
+    target_cost: float | None
+    fraction: float | None = Field(
+        description="Share of the budget used, 0..1 (the larger of evaluations and time)."
+    )
+    evaluations_per_s: float | None
+    eta_seconds: float | None = Field(
+        description="Estimated active seconds to the budget at the current rate."
+    )
+    best_cost: float | None
+    best_trial_id: int | None
+    best_trial_number: int | None = None
+
+
+class StudyPublic(PublicModel):
+    """A study as clients see it."""
+
+    id: int
+    name: str
+    algorithm: str
+    status: StudyStatus
+    stop_reason: str | None
+    error: str | None
+    owner_key_id: int | None
+    campaign_id: int | None
+    best_controller_id: int | None
+    seed: int
+    batch_size: int
+    created_at: dt.datetime
+    started_at: dt.datetime | None
+    updated_at: dt.datetime | None
+    finished_at: dt.datetime | None
+    progress: StudyProgress
+    spec: dict[str, Any] = Field(description="The validated StudySpec, every default filled in.")
+    links: StudyLinks
+
+
+class StudySummary(PublicModel):
+    """A study in a listing (no spec)."""
+
+    id: int
+    name: str
+    algorithm: str
+    status: StudyStatus
+    owner_key_id: int | None
+    campaign_id: int | None
+    created_at: dt.datetime
+    progress: StudyProgress
+    links: StudyLinks
+
+
+class StudiesPublic(Page):
+    data: list[StudySummary]
+
+
+class ConvergencePoint(PublicModel):
+    """The best cost reached at `x` (an improvement, or the final point)."""
+
+    x: float
+    best_cost: float
+    trial_number: int
+
+
+class ConvergencePublic(PublicModel):
+    """Best-so-far cost against evaluations or active wall time, downsampled by the server."""
+
+    study_id: int
+    x: Literal["evaluations", "wall_time"]
+    x_unit: Literal["evaluations", "s"]
+    evaluations_done: int
+    improvements: int = Field(description="Number of strict improvements before downsampling.")
+    points: list[ConvergencePoint]
+
+
+class TermComparison(PublicModel):
+    """One cost term of the best trial beside the baseline, with the change in percent (paper Table 6)."""
+
+    term: str
+    best: float | None
+    baseline: float | None
+    change_pct: float | None = Field(description="100 (best - baseline) / baseline; null when baseline is 0.")
+
+
+class BestPublic(PublicModel):
+    """The best controller of a study and its cost decomposition against the baseline."""
+
+    study_id: int
+    trial_id: int
+    trial_number: int
+    cost: float
+    gains: dict[str, float]
+    controller_id: int | None
+    baseline: Literal["warm_start", "manual"] = Field(
+        description="What the comparison is against: the study's warm start, or the manual gains."
+    )
+    baseline_gains: dict[str, float]
+    baseline_cost: float | None
+    terms: list[TermComparison]
+    metrics: list[TermComparison]
+
+
+class StudyCreated(StudyPublic):
+    """Answer to `POST /studies` (201)."""

@@ -1,0 +1,85 @@
+"""Trial schemas: the full record and the field-selectable row of listings."""
+
+from __future__ import annotations
+
+import datetime as dt
+from typing import Literal
+
+from pydantic import Field
+
+from api.schemas.common import Page, PublicModel
+
+TrialStatus = Literal["pending", "running", "complete", "failed"]
+
+
+class TrialTimings(PublicModel):
+    created_at: dt.datetime
+    dispatched_at: dt.datetime | None
+    completed_at: dt.datetime | None
+    deadline_at: dt.datetime | None
+    evaluation_s: float | None = Field(description="Wall time of the simulation itself.")
+    elapsed_s: float | None = Field(description="Active study seconds when the trial finished.")
+
+
+class TrialPublic(PublicModel):
+    """Everything stored about one trial."""
+
+    id: int
+    study_id: int
+    number: int
+    generation: int
+    status: TrialStatus
+    seed: int
+    gains: dict[str, float]
+    cost: float | None
+    terms: dict[str, float | None] = Field(description="Weighted contribution of each term of Eq. 17.")
+    raw_terms: dict[str, float] | None = Field(description="Unweighted term values.")
+    indicators: dict[str, float | int | None] = Field(
+        description="Mission time, power, SWL, ... of the flight."
+    )
+    abort_reason: str | None
+    error: str | None
+    attempts: int
+    worker: str | None
+    timings: TrialTimings
+
+
+TRIAL_ROW_FIELDS = (
+    "id",
+    "number",
+    "generation",
+    "status",
+    "seed",
+    "cost",
+    "gains",
+    "terms",
+    "indicators",
+    "abort_reason",
+    "attempts",
+    "worker",
+    "completed_at",
+    "elapsed_s",
+)
+
+
+class TrialRow(PublicModel):
+    """A trial in a listing; only the fields asked for with `fields=` are present."""
+
+    id: int | None = None
+    number: int | None = None
+    generation: int | None = None
+    status: TrialStatus | None = None
+    seed: int | None = None
+    cost: float | None = None
+    gains: dict[str, float] | None = None
+    terms: dict[str, float | None] | None = None
+    indicators: dict[str, float | int | None] | None = None
+    abort_reason: str | None = None
+    attempts: int | None = None
+    worker: str | None = None
+    completed_at: dt.datetime | None = None
+    elapsed_s: float | None = None
+
+
+class TrialsPublic(Page):
+    data: list[TrialRow]

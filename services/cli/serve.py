@@ -1,0 +1,106 @@
+"""`hushtune serve [--host 127.0.0.1 --port 8000]`: the REST API and dashboard.
+
+Embedded mode (the default with SQLite) runs the API, a scheduler and the local process pool in one
+process, so `hushtune serve` alone is a working service. Distributed mode (the default with
+PostgreSQL) runs only the API; schedulers and workers run as `hushtune scheduler` and
+`hushtune worker`. The bind address defaults to 127.0.0.1: exposing the API is a deliberate act.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import threading
+
+from services.cli import CliError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "serve", help="run the REST API and dashboard (embedded: plus scheduler and pool)"
+    )
+    p.add_argument("--host", help="bind address (default: HUSHTUNE_HOST or 127.0.0.1)")
+    p.add_argument("--port", type=int, help="bind port (default: HUSHTUNE_PORT or 8000)")
+    p.add_argument("--db", metavar="URL", help="database URL (default: HUSHTUNE_DATABASE_URL)")
+    p.add_argument(
+        "--mode",
+        choices=["auto", "embedded", "distributed"],
+        default="auto",
+        help="embedded: API + scheduler + local pool; distributed: API only (auto: embedded on SQLite)",
+    )
+    p.add_argument("--workers", type=int, help="local pool size in embedded mode (default: one per core)")
+    p.add_argument("--public-read", action="store_true", help="allow GET requests without a key")
+    p.add_argument("--log-level", default="info")
+    p.set_defaults(func=handle)
+
+
+def _settings(args: argparse.Namespace):
+    from api.settings import ApiSettings, get_api_settings
+
+    values = get_api_settings().model_dump()
+    for field, value in (("host", args.host), ("port", args.port), ("database_url", args.db)):
+        if value is not None:
+            values[field] = value
+    if args.public_read:
+        values["api_public_read"] = True
+    try:
+        return ApiSettings(**values)
+    except ValueError as exc:
+        raise CliError(str(exc).splitlines()[0]) from None
+
+
+def handle(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from api.app import create_app
+    from services.store import SchemaMismatch, StoreUnavailable, open_store
+    from services.store.db import is_sqlite
+
+    settings = _settings(args)
+    embedded = args.mode == "embedded" or (args.mode == "auto" and is_sqlite(settings.database_url))
+    try:
+        # Embedded use creates a brand-new SQLite database; a distributed API refuses an unknown schema.
+        store = open_store(settings.database_url, create_if_blank=embedded, pool_size=10)
+    except (SchemaMismatch, StoreUnavailable, ValueError) as exc:
+        raise CliError(str(exc)) from None
+
+    logging.basicConfig(
+        level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s"
+    )
+    log = logging.getLogger("hushtune.serve")
+    scheduler = executor = thread = None
+    if embedded:
+        from services.executors import make_executor
+        from services.studies.engine import Scheduler
+
+        executor = make_executor(settings, workers=args.workers)
+        scheduler = Scheduler(
+            store,
+            executor,
+            lease_ttl_s=settings.lease_ttl_s,
+            batch_deadline_s=settings.batch_deadline_s,
+            max_attempts=settings.max_attempts,
+            poll_interval_s=min(settings.poll_interval_s, 1.0),
+            chunk_size=settings.chunk_size,
+        )
+        thread = threading.Thread(target=scheduler.run, name="hushtune-scheduler", daemon=True)
+        thread.start()
+    mode = "embedded (API + scheduler + local pool)" if embedded else "distributed (API only)"
+    log.info(
+        "hushtune serve: %s on http://%s:%d (dashboard /dashboard, docs /docs)",
+        mode,
+        settings.host,
+        settings.port,
+    )
+    app = create_app(settings, store)
+    try:
+        # NOTE: uvicorn's access log records method, path and status only, never headers (the key).
+        uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level.lower())
+    finally:
+        if scheduler is not None:
+            scheduler.stop()
+            thread.join(timeout=30)
+        if executor is not None:
+            executor.close()
+        store.dispose()
+    return 0

@@ -1,0 +1,82 @@
+"""Direct database writes for tests that need stored trials without running a study."""
+
+from __future__ import annotations
+
+import datetime as dt
+from collections.abc import Sequence
+
+from sqlalchemy import update
+
+from services.store.db import Store
+from services.store.models import TERM_NAMES, Study, Trial
+
+GAINS = [0.7, 0.01, 0.09, 0.7, 0.0, 0.1, 20.0, 1.0, 0.01, 1.0, 0.01, 0.01, 150.0, 10.0, 1.0]
+
+
+def add_trials(
+    store: Store,
+    study_id: int,
+    costs: Sequence[float | None],
+    *,
+    statuses: Sequence[str] | None = None,
+    status: str | None = None,
+) -> list[int]:
+    """Insert trials numbered 0.. with the given costs (None: pending) and update the counters.
+
+    Each complete trial's terms split its cost evenly, so they sum to the cost as in the simulator.
+    Returns the trial ids.
+    """
+    t0 = dt.datetime(2026, 1, 1, tzinfo=dt.UTC)
+    ids = []
+    with store.transaction(write=True) as s:
+        study = s.get(Study, study_id)
+        best = (None, None)
+        n_complete = n_failed = 0
+        for i, c in enumerate(costs):
+            st = statuses[i] if statuses else ("pending" if c is None else "complete")
+            terms = {
+                t: (c / len(TERM_NAMES) if c is not None and st == "complete" else None) for t in TERM_NAMES
+            }
+            trial = Trial(
+                study_id=study_id,
+                number=i,
+                generation=i // 10,
+                gains=[g * (1 + 0.001 * (i + 1)) for g in GAINS],  # never exactly the manual set
+                seed=0,
+                status=st,
+                attempts=1,
+                cost=c,
+                created_at=t0,
+                completed_at=t0 + dt.timedelta(seconds=i + 1) if st in ("complete", "failed") else None,
+                elapsed_s=float(i + 1) * 0.5 if st in ("complete", "failed") else None,
+                mission_time_s=60.0 if st == "complete" else None,
+                **terms,
+            )
+            s.add(trial)
+            s.flush()
+            ids.append(trial.id)
+            if st == "complete":
+                n_complete += 1
+                if best[1] is None or c < best[1]:
+                    best = (trial.id, c)
+            elif st == "failed":
+                n_failed += 1
+        s.execute(
+            update(Study)
+            .where(Study.id == study_id)
+            .values(
+                n_complete=study.n_complete + n_complete,
+                n_failed=study.n_failed + n_failed,
+                next_number=len(costs),
+                best_trial_id=best[0],
+                best_cost=best[1],
+                active_seconds=0.5 * len(costs),
+                **({"status": status} if status else {}),
+            )
+        )
+    return ids
+
+
+def set_status(store: Store, study_id: int, status: str) -> None:
+    with store.transaction(write=True) as s:
+        s.execute(update(Study).where(Study.id == study_id).values(status=status))

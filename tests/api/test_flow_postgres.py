@@ -1,0 +1,97 @@
+"""The full flow on PostgreSQL (a fresh database for this module) through a real uvicorn server."""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+import uuid
+from collections.abc import Iterator
+
+import httpx
+import pytest
+
+from api.app import create_app
+from api.runner import EvaluationRunner
+from api.service.apikeys import create_key, revoke_key
+from api.settings import ApiSettings
+from services.executors.local import LocalExecutor
+from services.store.db import Store, make_engine
+from services.store.migrate import upgrade
+from tests.api.flow import run_flow
+
+pytestmark = pytest.mark.integration
+
+ADMIN = "postgresql://postgres@127.0.0.1:5432/test"
+
+
+@pytest.fixture(scope="module")
+def pg_url() -> Iterator[str]:
+    psycopg = pytest.importorskip("psycopg")
+    name = f"hushtune_api_{uuid.uuid4().hex[:8]}"
+    try:
+        with psycopg.connect(ADMIN, autocommit=True, connect_timeout=3) as conn:
+            conn.execute(f"CREATE DATABASE {name}")
+    except psycopg.OperationalError as exc:
+        pytest.skip(f"PostgreSQL not reachable: {exc}")
+    url = f"postgresql://postgres@127.0.0.1:5432/{name}"
+    engine = make_engine(url)
+    upgrade(engine)
+    engine.dispose()
+    yield url
+    with psycopg.connect(ADMIN, autocommit=True) as conn:
+        conn.execute(f"DROP DATABASE IF EXISTS {name} WITH (FORCE)")
+
+
+@pytest.fixture(scope="module")
+def server(pg_url: str) -> Iterator[tuple[str, Store]]:
+    import uvicorn
+
+    store = Store(pg_url, pool_size=5)
+    settings = ApiSettings(database_url=pg_url, api_evaluation_workers=0, api_sse_interval_s=0.1)
+    app = create_app(settings, store, run_evaluations=False)
+    runner = EvaluationRunner(store, settings, executor=LocalExecutor(workers=1))
+    app.state.runner = runner
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    srv = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
+    thread = threading.Thread(target=srv.run, daemon=True)
+    thread.start()
+    base = f"http://127.0.0.1:{port}"
+    deadline = time.time() + 30
+    while time.time() < deadline:
+        try:
+            if httpx.get(f"{base}/health", timeout=1).status_code == 200:
+                break
+        except httpx.HTTPError:
+            time.sleep(0.1)
+    runner.start()
+    yield base, store
+    runner.stop()
+    runner._executor.close()
+    srv.should_exit = True
+    thread.join(timeout=20)
+    store.dispose()
+
+
+@pytest.mark.slow
+def test_full_flow_postgres(server: tuple[str, Store]) -> None:
+    base, store = server
+    owner, _ = create_key(store, "pg-owner", "read,write")
+    reader, _ = create_key(store, "pg-reader", "read")
+    with httpx.Client(base_url=base, timeout=60.0) as http:
+        run_flow(http, store, {"Authorization": f"Bearer {owner}"}, {"Authorization": f"Bearer {reader}"})
+
+
+def test_auth_on_postgres(server: tuple[str, Store]) -> None:
+    base, store = server
+    key, row = create_key(store, "pg-temp", "read")
+    h = {"Authorization": f"Bearer {key}"}
+    with httpx.Client(base_url=base, timeout=30.0) as http:
+        assert http.get("/api/v1/studies").status_code == 401
+        assert http.get("/api/v1/studies", headers=h).status_code == 200
+        assert http.post("/api/v1/studies", json={}, headers=h).status_code == 403
+        revoke_key(store, str(row.id))
+        assert http.get("/api/v1/studies", headers=h).status_code == 401
+        assert http.get("/health").json()["database"] == "ok"
