@@ -1,1 +1,24 @@
-"""hushtune: services/optimizers."""
+"""Search algorithms with explicit, JSON-serializable state (ask / tell / state / restore).
+
+Every optimizer works in the unit box; `Box` maps to gains. Algorithms:
+``random, ga, pso, gwo, bo, cmaes, sac, td3`` (see `ALGORITHMS`). Importing this
+package does not import torch, optuna or any algorithm module.
+"""
+
+from services.optimizers._base import Optimizer
+from services.optimizers._registry import ALGORITHMS, make_optimizer, optimizer_class, restore
+from services.optimizers.box import GAIN_NAMES, MANUAL_GAINS, Box, make_box, parse_bounds, preset_box
+
+__all__ = [
+    "ALGORITHMS",
+    "GAIN_NAMES",
+    "MANUAL_GAINS",
+    "Box",
+    "Optimizer",
+    "make_box",
+    "make_optimizer",
+    "optimizer_class",
+    "parse_bounds",
+    "preset_box",
+    "restore",
+]

@@ -1,0 +1,97 @@
+"""CMA-ES through the `cmaes` package (Hansen's CMA-ES; not used in the paper).
+
+A thin wrapper in the manner of Optuna's ``_cmaes.py``: the `cmaes.CMA` object
+owns the math; this class tags candidates with their generation and collects
+results until a generation is complete. Differences from Optuna: the state is
+JSON (every attribute of the `cmaes.CMA` object, type-tagged), not a pickle.
+
+- The search runs in the unit box (``bounds = [0, 1]^d``; `cmaes` resamples,
+  then clips, candidates outside).
+- Default population 30 (the paper's population for GA/PSO/GWO and the batch
+  our scheduler dispatches; `cmaes`' own default would be 12 in 15-D), initial
+  step ``sigma0 = 0.3``, mean at the warm start if given, else the box centre.
+- A generation is told to `cmaes` as soon as ``population`` of its candidates
+  are back (in arrival order); costs that are inf are replaced by a value worse
+  than every finite one (CMA-ES only ranks them). Extra candidates of a generation
+  (asked beyond ``population``) and late results of older generations only update
+  the best point.
+- The warm start is asked first, outside any generation.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+
+from services.optimizers._base import Optimizer, _check_number, finite_costs
+from services.optimizers._codec import decode_array, decode_value, encode_array, encode_value
+
+_WARM_TAG = -1
+
+
+class CmaEs(Optimizer):
+    """CMA-ES with generation bookkeeping and JSON state."""
+
+    algorithm = "cmaes"
+    DEFAULTS: ClassVar[dict[str, Any]] = {"population": 30, "sigma0": 0.3, "lr_adapt": False}
+    ALIASES: ClassVar[dict[str, str]] = {"popsize": "population"}
+
+    @classmethod
+    def check_settings(cls, s: dict[str, Any]) -> None:
+        _check_number("population", s["population"], lo=2, integer=True)
+        s["population"] = int(s["population"])
+        _check_number("sigma0", s["sigma0"], lo=0.0, hi=1.0, lo_open=True)
+        if not isinstance(s["lr_adapt"], bool):
+            raise ValueError(f"settings.lr_adapt must be a bool, got {s['lr_adapt']!r}")
+
+    def _init(self) -> None:
+        import cmaes
+
+        mean = self._warm_u.copy() if self._warm_u is not None else np.full(self.dim, 0.5)
+        bounds = np.tile(np.array([0.0, 1.0]), (self.dim, 1))
+        seed = int(self.rng.integers(0, 2**31 - 1))
+        self.cma = cmaes.CMA(mean=mean, sigma=float(self.settings["sigma0"]), bounds=bounds, seed=seed,
+                             population_size=self.settings["population"], lr_adapt=self.settings["lr_adapt"])
+        self._told_u: list[np.ndarray] = []
+        self._told_c: list[float] = []
+
+    def _ask(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        U = np.empty((n, self.dim))
+        tags = np.zeros((n, 2), np.int64)
+        start = 0
+        warm = self._consume_warm()
+        if warm is not None:
+            U[0], tags[0, 0] = warm, _WARM_TAG
+            start = 1
+        for i in range(start, n):
+            U[i] = self.cma.ask()
+            tags[i, 0] = self.cma.generation
+        return U, tags
+
+    def _tell(self, U: np.ndarray, tags: np.ndarray, costs: np.ndarray) -> None:
+        for u, (gen, _), c in zip(U, tags, costs, strict=True):
+            if gen != self.cma.generation:
+                continue
+            self._told_u.append(u)
+            self._told_c.append(float(c))
+            if len(self._told_u) == self.cma.population_size:
+                fc = finite_costs(np.array(self._told_c))
+                self.cma.tell([(x, float(v)) for x, v in zip(self._told_u, fc, strict=True)])
+                self._told_u, self._told_c = [], []
+
+    def _state(self) -> dict[str, Any]:
+        return {
+            "cma": {k: encode_value(v) for k, v in self.cma.__dict__.items()},
+            "told_u": encode_array(np.array(self._told_u).reshape(-1, self.dim)),
+            "told_c": encode_array(np.array(self._told_c, dtype=np.float64)),
+        }
+
+    def _load(self, d: dict[str, Any]) -> None:
+        import cmaes
+
+        self.cma = cmaes.CMA.__new__(cmaes.CMA)
+        for k, v in d["cma"].items():
+            setattr(self.cma, k, decode_value(v))
+        self._told_u = list(decode_array(d["told_u"]))
+        self._told_c = [float(c) for c in decode_array(d["told_c"])]

@@ -1,0 +1,111 @@
+"""Grey wolf optimizer (paper Eq. 23-26; Mirjalili et al. 2014).
+
+Default: 30 wolves (Table E.8). The leaders alpha, beta, delta are the three
+best points evaluated so far (as in the original code, which keeps the leader
+scores across iterations). ``a`` falls linearly from 2 to 0 over the planned
+iterations ``T = planned_evaluations / population - 1`` (generation 0 is the
+initial population; the generation built by update ``t`` uses
+``a = 2 (1 - t / T)``, so the last planned generation uses ``a = 0``; beyond the
+plan ``a`` stays 0).
+
+The plan, in order of precedence:
+
+1. ``settings.planned_evaluations`` (an evaluation budget);
+2. ``settings.wall_time_s * settings.evaluations_per_second``: a wall-time budget
+   and the evaluation rate the caller measured (the optimizer itself never reads
+   a clock, so it stays deterministic);
+3. 6,000 evaluations (the paper's test case 1 budget).
+
+A scheduler whose measured rate changes may call `GreyWolf.replan`; the new
+plan is part of the state, so a restore continues identically.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+import numpy as np
+
+from services.optimizers._base import _check_number
+from services.optimizers._codec import decode_array, encode_array, encode_float
+from services.optimizers._population import PopulationOptimizer
+from services.optimizers._swarm import gwo_a, gwo_step
+
+DEFAULT_PLANNED_EVALUATIONS = 6000
+
+
+class GreyWolf(PopulationOptimizer):
+    """GWO with the leader hierarchy updated as results arrive."""
+
+    algorithm = "gwo"
+    DEFAULTS: ClassVar[dict[str, Any]] = {
+        "population": 30, "wall_time_s": None, "evaluations_per_second": None}
+
+    @classmethod
+    def check_settings(cls, s: dict[str, Any]) -> None:
+        super().check_settings(s)
+        if (s["wall_time_s"] is None) != (s["evaluations_per_second"] is None):
+            raise ValueError("settings.wall_time_s and settings.evaluations_per_second go together")
+        if s["wall_time_s"] is not None:
+            _check_number("wall_time_s", s["wall_time_s"], lo=0.0, lo_open=True)
+            _check_number("evaluations_per_second", s["evaluations_per_second"], lo=0.0, lo_open=True)
+
+    def _planned_from_settings(self) -> int:
+        s = self.settings
+        if s["planned_evaluations"] is not None:
+            return int(s["planned_evaluations"])
+        if s["wall_time_s"] is not None:
+            return max(1, int(s["wall_time_s"] * s["evaluations_per_second"]))
+        return DEFAULT_PLANNED_EVALUATIONS
+
+    def _init_population(self) -> None:
+        self.plan = self._planned_from_settings()
+        self.leaders = np.zeros((3, self.dim))
+        self.leader_cost = np.full(3, math.inf)
+
+    def replan(self, planned_evaluations: int) -> None:
+        """Change the evaluation plan (e.g. after measuring the evaluation rate)."""
+        _check_number("planned_evaluations", planned_evaluations, lo=1, integer=True)
+        self.plan = int(planned_evaluations)
+
+    @property
+    def planned_iterations(self) -> int:
+        return max(1, math.ceil(self.plan / self.settings["population"]) - 1)
+
+    @property
+    def a(self) -> float:
+        """``a`` of the current generation."""
+        return gwo_a(self.generation, self.planned_iterations)
+
+    def _advance(self) -> None:
+        known = int(np.isfinite(self.leader_cost).sum())
+        self.generation += 1
+        if known == 0:
+            # Nothing evaluated yet (or everything failed): explore uniformly.
+            self.pop = self.rng.random(self.pop.shape)
+        else:
+            leaders = self.leaders.copy()
+            leaders[known:] = leaders[0]  # fewer than three leaders: alpha stands in
+            self.pop = gwo_step(self.pop, leaders, gwo_a(self.generation, self.planned_iterations), self.rng)
+        self._queue = list(range(self.pop.shape[0]))
+
+    def _tell(self, U: np.ndarray, tags: np.ndarray, costs: np.ndarray) -> None:
+        for u, c in zip(U, costs, strict=True):
+            if not c < self.leader_cost[2]:
+                continue
+            k = int(np.searchsorted(self.leader_cost, c, side="right"))
+            self.leaders[k + 1:] = self.leaders[k:2].copy()
+            self.leader_cost[k + 1:] = self.leader_cost[k:2].copy()
+            self.leaders[k] = u
+            self.leader_cost[k] = c
+
+    def _state(self) -> dict[str, Any]:
+        return {**self._pop_state(), "plan": self.plan, "leaders": encode_array(self.leaders),
+                "leader_cost": [encode_float(c) for c in self.leader_cost]}
+
+    def _load(self, d: dict[str, Any]) -> None:
+        self._pop_load(d)
+        self.plan = int(d["plan"])
+        self.leaders = decode_array(d["leaders"])
+        self.leader_cost = np.array([float(c) for c in d["leader_cost"]])
