@@ -1,0 +1,80 @@
+"""Index layouts of the flat arrays the numba kernels exchange (named once, here).
+
+The public wrappers in ``sim.engine`` pack a ``Scenario`` into these arrays;
+the kernels in ``sim._kernel`` and the component modules read them by name.
+"""
+
+from __future__ import annotations
+
+# --- rigid-body state x[12] (world position/velocity, Euler angles, body rates) ---
+X, Y, Z, VX, VY, VZ, ROLL, PITCH, YAW, P, Q, R = range(12)
+N_STATE = 12
+
+# --- held inputs u[8] over one control step ---
+U_THRUST, U_MX, U_MY, U_MZ, U_OMEGA_DIFF, U_WX, U_WY, U_WZ = range(8)
+N_INPUT = 8
+
+# --- vehicle parameters vp[] ---
+(VP_MASS, VP_IX, VP_IY, VP_IZ, VP_CDX, VP_CDY, VP_CDZ, VP_CAX, VP_CAY, VP_CAZ, VP_JR, VP_G, VP_ARM,
+ VP_RHO, VP_R_HUB, VP_R_TIP) = range(16)
+N_VP = 16
+
+# --- controller parameters cp[] ---
+(CP_VMAX_H, CP_VMAX_V, CP_TILT_MAX, CP_THRUST_MAX, CP_MOMENT_MAX_RP, CP_MOMENT_MAX_YAW, CP_KAPPA,
+ CP_YAW_KP, CP_YAW_KI, CP_YAW_KD, CP_YAW_SP, CP_DFILT_ALPHA, CP_ICLAMP_FRAC, CP_FF_CAP,
+ CP_RPM_MAX) = range(15)
+N_CP = 15
+
+# --- run settings sp[] ---
+(SP_DT, SP_SUBSTEPS, SP_N_STEPS, SP_SWITCH_R, SP_END_R, SP_NOMOVE_T, SP_NOMOVE_EPS, SP_FIRST_WP_T,
+ SP_BOX_XMIN, SP_BOX_XMAX, SP_BOX_YMIN, SP_BOX_YMAX, SP_BOX_ZMAX, SP_MARGIN, SP_TURB_ON, SP_W20,
+ SP_V_FLOOR, SP_MIN_ALT_FT, SP_AUGMENT, SP_NOISE_P, SP_HORIZON) = range(21)
+N_SP = 21
+
+# --- PID state rows ps[N_PID, 4] = (integral, previous measurement, filtered derivative, initialized) ---
+PID_POSX, PID_POSY, PID_ALT, PID_HSPF, PID_HSPL, PID_VSP, PID_ROLL, PID_PITCH, PID_YAW = range(9)
+N_PID = 9
+PS_INT, PS_PREV, PS_DFILT, PS_INIT = range(4)
+
+# --- gains vector g[15] (sim.gains.GAIN_NAMES order) ---
+G_POS, G_ALT, G_ATT, G_HSP, G_VSP = 0, 3, 6, 9, 12
+
+# --- Dryden filter state ts[5] and noise draws per step ---
+TS_U, TS_V1, TS_V2, TS_W1, TS_W2 = range(5)
+N_TURB = 5
+
+# --- raw cost terms (sim.cost.TERM_NAMES order) ---
+(T_MISSION_TIME, T_FINAL_DISTANCE, T_ATTITUDE_OSC, T_THRUST_OSC, T_COMPLETION, T_OVERSHOOT, T_POWER,
+ T_NOISE, T_NO_MOVEMENT) = range(9)
+N_TERMS = 9
+
+# --- metrics ---
+(M_MISSION_TIME, M_WP_REACHED, M_FINAL_DIST, M_MEAN_POWER, M_PEAK_POWER, M_MEAN_SWL, M_PEAK_SWL,
+ M_VINF_CLAMPED, M_STEPS) = range(9)
+N_METRICS = 9
+
+# --- abort codes (0 = none); names in ABORT_NAMES ---
+ABORT_NONE = 0
+ABORT_INVALID_GAINS = 1
+ABORT_NON_FINITE = 2
+ABORT_ATTITUDE = 3
+ABORT_ALTITUDE = 4
+ABORT_DISTANCE = 5
+ABORT_NO_MOVEMENT = 6
+ABORT_NO_PROGRESS = 7
+ABORT_NAMES = (
+    None,
+    "invalid_gains",
+    "non_finite_state",
+    "attitude_divergence",
+    "altitude_divergence",
+    "distance_divergence",
+    "no_movement",
+    "no_progress_first_waypoint",
+)
+
+# --- trace columns rec[n_steps, N_REC] ---
+(REC_T, REC_X, REC_Y, REC_Z, REC_VX, REC_VY, REC_VZ, REC_ROLL, REC_PITCH, REC_YAW, REC_P, REC_Q, REC_R,
+ REC_RPM1, REC_RPM2, REC_RPM3, REC_RPM4, REC_THRUST, REC_POWER, REC_SWL, REC_WX, REC_WY, REC_WZ,
+ REC_WP) = range(24)
+N_REC = 24

@@ -1,0 +1,435 @@
+"""The evaluation contract: ``evaluate`` (batched, for optimizers) and ``simulate_trace`` (one run, logged).
+
+Public wrapper around the private numba kernel ``sim._kernel.run_batch``
+(style.md, sim/): validate, pack the ``Scenario`` into flat arrays once
+(cached per scenario), draw the seeded gust noise, call the kernel, and turn
+its arrays into ``Evaluation`` values. Pure and deterministic: the same
+gains, scenario and seed give bit-identical results in any process and in
+any batch.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from sim import _kernel
+from sim._layout import (
+    ABORT_NAMES,
+    CP_DFILT_ALPHA,
+    CP_FF_CAP,
+    CP_ICLAMP_FRAC,
+    CP_KAPPA,
+    CP_MOMENT_MAX_RP,
+    CP_MOMENT_MAX_YAW,
+    CP_RPM_MAX,
+    CP_THRUST_MAX,
+    CP_TILT_MAX,
+    CP_VMAX_H,
+    CP_VMAX_V,
+    CP_YAW_KD,
+    CP_YAW_KI,
+    CP_YAW_KP,
+    CP_YAW_SP,
+    M_FINAL_DIST,
+    M_MEAN_POWER,
+    M_MEAN_SWL,
+    M_MISSION_TIME,
+    M_PEAK_POWER,
+    M_PEAK_SWL,
+    M_STEPS,
+    M_VINF_CLAMPED,
+    M_WP_REACHED,
+    N_CP,
+    N_METRICS,
+    N_REC,
+    N_SP,
+    N_TERMS,
+    N_VP,
+    REC_P,
+    REC_PITCH,
+    REC_POWER,
+    REC_R,
+    REC_ROLL,
+    REC_RPM1,
+    REC_SWL,
+    REC_T,
+    REC_THRUST,
+    REC_VX,
+    REC_VZ,
+    REC_WP,
+    REC_WX,
+    REC_WZ,
+    REC_X,
+    REC_Z,
+    SP_AUGMENT,
+    SP_BOX_XMAX,
+    SP_BOX_XMIN,
+    SP_BOX_YMAX,
+    SP_BOX_YMIN,
+    SP_BOX_ZMAX,
+    SP_DT,
+    SP_END_R,
+    SP_FIRST_WP_T,
+    SP_HORIZON,
+    SP_MARGIN,
+    SP_MIN_ALT_FT,
+    SP_N_STEPS,
+    SP_NOISE_P,
+    SP_NOMOVE_EPS,
+    SP_NOMOVE_T,
+    SP_SUBSTEPS,
+    SP_SWITCH_R,
+    SP_TURB_ON,
+    SP_V_FLOOR,
+    SP_W20,
+    VP_ARM,
+    VP_CAX,
+    VP_CAY,
+    VP_CAZ,
+    VP_CDX,
+    VP_CDY,
+    VP_CDZ,
+    VP_G,
+    VP_IX,
+    VP_IY,
+    VP_IZ,
+    VP_JR,
+    VP_MASS,
+    VP_R_HUB,
+    VP_R_TIP,
+    VP_RHO,
+)
+from sim._swl_source import swl_arrays
+from sim.cost import TERM_NAMES, combine, shape_raw
+from sim.gains import N_GAINS
+from sim.mixer import bilinear, invert_thrust
+from sim.params import KNOT_M_S, Scenario
+
+#: Numba's default "workqueue" threading layer aborts the process if two threads launch a parallel
+#: kernel at once (e.g. an API server answering two replays); calls are serialized per process.
+_KERNEL_LOCK = threading.Lock()
+
+METRIC_NAMES = ("mission_time_s", "waypoints_reached", "n_waypoints", "final_distance_m", "mean_power_w",
+                "peak_power_w", "mean_swl_db", "peak_swl_db", "vinf_clamped_steps")
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Result of one candidate on one scenario (architecture.md, evaluation contract).
+
+    Attributes:
+        cost: total of Eq. 17, always finite.
+        terms: weighted contribution per ``TERM_NAMES`` entry (sums to ``cost``).
+        raw: unweighted terms, same keys.
+        metrics: ``METRIC_NAMES`` -> value (times in s, distances in m, power in W, SWL in dB).
+        abort_reason: ``None`` or a name from ``sim._layout.ABORT_NAMES``.
+        seed: the seed the gusts were drawn with.
+        wall_time_s: wall time of this candidate's share of the batch [s].
+    """
+
+    cost: float
+    terms: dict[str, float]
+    raw: dict[str, float]
+    metrics: dict[str, float]
+    abort_reason: str | None
+    seed: int
+    wall_time_s: float = field(default=0.0, compare=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe dict (no NaN or inf)."""
+        return {"cost": self.cost, "terms": dict(self.terms), "raw": dict(self.raw),
+                "metrics": dict(self.metrics), "abort_reason": self.abort_reason, "seed": self.seed,
+                "wall_time_s": self.wall_time_s}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Evaluation:
+        """Inverse of :meth:`to_dict`."""
+        return cls(cost=float(d["cost"]), terms={k: float(v) for k, v in d["terms"].items()},
+                   raw={k: float(v) for k, v in d["raw"].items()},
+                   metrics={k: float(v) for k, v in d["metrics"].items()},
+                   abort_reason=d.get("abort_reason"), seed=int(d["seed"]),
+                   wall_time_s=float(d.get("wall_time_s", 0.0)))
+
+
+@dataclass(frozen=True)
+class Trace:
+    """Time series of one run, one row per control step (contracts.md, Trace).
+
+    Attributes:
+        t: [n] s. position, velocity: [n, 3] m, m/s (world). euler: [n, 3] roll, pitch, yaw rad.
+        body_rates: [n, 3] rad/s. rpm: [n, 4]. thrust: [n] N (total). power: [n] W.
+        swl_db: [n] source broadband SWL. wind: [n, 3] m/s. waypoint_index: [n] int.
+        evaluation: the ``Evaluation`` of the same run. scenario: the scenario.
+    """
+
+    t: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    euler: np.ndarray
+    body_rates: np.ndarray
+    rpm: np.ndarray
+    thrust: np.ndarray
+    power: np.ndarray
+    swl_db: np.ndarray
+    wind: np.ndarray
+    waypoint_index: np.ndarray
+    evaluation: Evaluation
+    scenario: Scenario
+
+
+@dataclass(frozen=True)
+class _Packed:
+    wps: np.ndarray
+    seg_u: np.ndarray
+    seg_c: np.ndarray
+    start: np.ndarray
+    vp: np.ndarray
+    cp: np.ndarray
+    sp: np.ndarray
+    rot_t: np.ndarray
+    rot_q: np.ndarray
+    rot_rpm_step: float
+    rot_v_step: float
+    swl: np.ndarray
+    swl_zeta_step: float
+    swl_rpm_step: float
+    n_steps: int
+
+
+@lru_cache(maxsize=8)
+def _rotor_arrays(kind: str) -> tuple[np.ndarray, np.ndarray, float, float]:
+    from sim.rotor.table import default_rotor_table
+
+    tab = default_rotor_table(kind)
+    thrust = np.ascontiguousarray(tab.thrust, dtype=np.float64)
+    torque = np.ascontiguousarray(tab.torque, dtype=np.float64)
+    return thrust, torque, float(tab.rpm[1] - tab.rpm[0]), float(tab.v_inf[1] - tab.v_inf[0])
+
+
+def hover_point(rot_t: np.ndarray, rot_q: np.ndarray, rpm_step: float, v_step: float, weight_n: float,
+                rpm_max: float) -> tuple[float, float]:
+    """Hover RPM (thrust = weight / 4 at V_inf = 0) and kappa = Q/T there [m]."""
+    rpm_h = invert_thrust(rot_t, rpm_step, v_step, 0.0, weight_n / 4.0, rpm_max)
+    t_h = bilinear(rot_t, rpm_h, rpm_step, 0.0, v_step)
+    q_h = bilinear(rot_q, rpm_h, rpm_step, 0.0, v_step)
+    return rpm_h, q_h / t_h
+
+
+@lru_cache(maxsize=32)
+def _pack(scenario: Scenario) -> _Packed:
+    veh, env, sim, ctl, tur = scenario.vehicle, scenario.environment, scenario.sim, scenario.controller, \
+        scenario.turbulence
+    rot_t, rot_q, rstep, vstep = _rotor_arrays(scenario.rotor_model)
+    swl, zstep, srstep, _ = swl_arrays()
+
+    vmax_h = veh.max_horizontal_speed_kmh / 3.6
+    wps = np.array([[x, y, z, vmax_h if s is None else s] for (x, y, z, s) in scenario.mission.waypoints],
+                   dtype=np.float64)
+    start = np.array(scenario.mission.start, dtype=np.float64)
+    prev = np.vstack([start[None, :], wps[:-1, :3]])
+    seg = wps[:, :3] - prev
+    norm = np.linalg.norm(seg, axis=1)
+    seg_u = np.where(norm[:, None] > 0, seg / np.where(norm > 0, norm, 1.0)[:, None], 0.0)
+    seg_c = np.zeros(len(wps))
+    seg_c[:-1] = np.maximum(0.0, np.sum(seg_u[:-1] * seg_u[1:], axis=1))
+
+    vp = np.zeros(N_VP)
+    vp[VP_MASS] = veh.mass_kg
+    vp[VP_IX], vp[VP_IY], vp[VP_IZ] = veh.inertia_kg_m2
+    vp[VP_CDX], vp[VP_CDY], vp[VP_CDZ] = veh.drag_coeff
+    vp[VP_CAX], vp[VP_CAY], vp[VP_CAZ] = veh.rate_damping
+    vp[VP_JR] = veh.rotor_inertia_kg_m2
+    vp[VP_G] = env.gravity_m_s2
+    vp[VP_ARM] = veh.arm_m
+    vp[VP_RHO] = env.air_density_kg_m3
+    vp[VP_R_HUB] = veh.hub_radius_m
+    vp[VP_R_TIP] = veh.rotor_diameter_m / 2.0
+
+    _, kappa = hover_point(rot_t, rot_q, rstep, vstep, veh.mass_kg * env.gravity_m_s2, veh.max_rpm)
+    t_max = bilinear(rot_t, veh.max_rpm, rstep, 0.0, vstep)
+    cp = np.zeros(N_CP)
+    cp[CP_VMAX_H] = vmax_h
+    cp[CP_VMAX_V] = veh.max_vertical_speed_kmh / 3.6
+    cp[CP_TILT_MAX] = math.radians(veh.max_tilt_deg)
+    cp[CP_THRUST_MAX] = 4.0 * t_max
+    cp[CP_MOMENT_MAX_RP] = veh.arm_m * t_max
+    cp[CP_MOMENT_MAX_YAW] = 2.0 * kappa * t_max
+    cp[CP_KAPPA] = kappa
+    cp[CP_YAW_KP], cp[CP_YAW_KI], cp[CP_YAW_KD] = ctl.yaw_gains
+    cp[CP_YAW_SP] = ctl.yaw_setpoint_rad
+    tau = ctl.derivative_filter_tau_s
+    cp[CP_DFILT_ALPHA] = tau / (tau + sim.dt_s) if tau > 0 else 0.0
+    cp[CP_ICLAMP_FRAC] = ctl.integral_clamp_fraction
+    cp[CP_FF_CAP] = ctl.hover_ff_cap
+    cp[CP_RPM_MAX] = veh.max_rpm
+
+    n_steps = round(sim.horizon_s / sim.dt_s)
+    pts = np.vstack([start[None, :], wps[:, :3]])
+    sp = np.zeros(N_SP)
+    sp[SP_DT] = sim.dt_s
+    sp[SP_SUBSTEPS] = sim.substeps
+    sp[SP_N_STEPS] = n_steps
+    sp[SP_HORIZON] = n_steps * sim.dt_s
+    sp[SP_SWITCH_R] = sim.switch_radius_m
+    sp[SP_END_R] = sim.end_radius_m
+    sp[SP_NOMOVE_T] = sim.no_movement_time_s
+    sp[SP_NOMOVE_EPS] = sim.no_movement_eps_m
+    sp[SP_FIRST_WP_T] = sim.first_waypoint_timeout_s
+    sp[SP_BOX_XMIN], sp[SP_BOX_YMIN] = pts[:, 0].min(), pts[:, 1].min()
+    sp[SP_BOX_XMAX], sp[SP_BOX_YMAX] = pts[:, 0].max(), pts[:, 1].max()
+    sp[SP_BOX_ZMAX] = pts[:, 2].max()
+    sp[SP_MARGIN] = sim.divergence_margin_m
+    w20 = tur.w20_knots * KNOT_M_S
+    sp[SP_TURB_ON] = 1.0 if tur.enabled else 0.0
+    sp[SP_W20] = w20
+    sp[SP_V_FLOOR] = w20 if tur.min_airspeed_m_s is None else tur.min_airspeed_m_s
+    if not sp[SP_V_FLOOR] > 0:
+        sp[SP_V_FLOOR] = 1e-3  # a strictly positive speed keeps tau = L / V finite
+    sp[SP_MIN_ALT_FT] = tur.min_altitude_ft
+    sp[SP_AUGMENT] = 1.0 if tur.paper_thrust_augmentation else 0.0
+    sp[SP_NOISE_P] = scenario.cost_weights.noise_p
+    for a in (wps, seg_u, seg_c, start, vp, cp, sp):
+        a.setflags(write=False)
+    return _Packed(wps, np.ascontiguousarray(seg_u), seg_c, start, vp, cp, sp, rot_t, rot_q, rstep, vstep,
+                   swl, zstep, srstep, n_steps)
+
+
+def _check_gains(gains: Any) -> np.ndarray:
+    try:
+        g = np.array(gains, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"gains must be numbers of shape [B, {N_GAINS}]") from exc
+    if g.ndim == 1:
+        g = g[None, :]
+    if g.ndim != 2 or g.shape[1] != N_GAINS:
+        raise ValueError(f"gains must have shape [B, {N_GAINS}], got {g.shape}")
+    return np.ascontiguousarray(g)
+
+
+def _seeds_for(scenario: Scenario, seeds: Any, batch: int) -> np.ndarray:
+    s = np.asarray(seeds).reshape(-1)
+    if s.size != batch:
+        raise ValueError(f"seeds must have one entry per candidate ({batch}), got {s.size}")
+    if not np.issubdtype(s.dtype, np.integer) and not (np.all(np.isfinite(s)) and np.all(s == np.round(s))):
+        raise TypeError("seeds must be integers")
+    s = s.astype(np.int64)
+    if np.any(s < 0):
+        raise ValueError("seeds must be non-negative")
+    return s
+
+
+def _noise(scenario: Scenario, seeds: np.ndarray, n_steps: int) -> np.ndarray:
+    tur = scenario.turbulence
+    if not tur.enabled:
+        return np.zeros((len(seeds), 1, 5))
+    out = np.empty((len(seeds), n_steps + 1, 5))
+    for b, s in enumerate(seeds):
+        seed = tur.fixed_seed if tur.seed_mode == "fixed" else int(s)
+        out[b] = np.random.Generator(np.random.PCG64(seed)).standard_normal((n_steps + 1, 5))
+    return out
+
+
+def _run(g: np.ndarray, scenario: Scenario, seeds: np.ndarray, record: bool
+         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    pk = _pack(scenario)
+    b = g.shape[0]
+    noise = _noise(scenario, seeds, pk.n_steps)
+    terms = np.zeros((b, N_TERMS))
+    metrics = np.zeros((b, N_METRICS))
+    aborts = np.zeros(b, dtype=np.int64)
+    rec = np.zeros((b, pk.n_steps, N_REC)) if record else np.zeros((1, 1, N_REC))
+    with _KERNEL_LOCK:
+        t0 = time.perf_counter()
+        _kernel.run_batch(g, noise, pk.wps, pk.seg_u, pk.seg_c, pk.start, pk.vp, pk.cp, pk.sp,
+                          pk.rot_t, pk.rot_q, pk.rot_rpm_step, pk.rot_v_step,
+                          pk.swl, pk.swl_zeta_step, pk.swl_rpm_step,
+                          terms, metrics, aborts, rec, record)
+        wall = time.perf_counter() - t0
+    return terms, metrics, aborts, rec, wall
+
+
+def _evaluation(kernel_raw: np.ndarray, met: np.ndarray, abort: int, seed: int, scenario: Scenario,
+                wall: float) -> Evaluation:
+    w = scenario.cost_weights
+    raw = shape_raw(kernel_raw, w)
+    cost, terms, raw_d = combine(raw, w)
+    metrics = {
+        "mission_time_s": float(met[M_MISSION_TIME]),
+        "waypoints_reached": float(met[M_WP_REACHED]),
+        "n_waypoints": float(len(scenario.mission.waypoints)),
+        "final_distance_m": float(met[M_FINAL_DIST]),
+        "mean_power_w": float(met[M_MEAN_POWER]),
+        "peak_power_w": float(met[M_PEAK_POWER]),
+        "mean_swl_db": float(met[M_MEAN_SWL]),
+        "peak_swl_db": float(met[M_PEAK_SWL]),
+        "vinf_clamped_steps": float(met[M_VINF_CLAMPED]),
+    }
+    metrics = {k: (v if math.isfinite(v) else 0.0) for k, v in metrics.items()}
+    return Evaluation(cost=cost, terms=terms, raw=raw_d, metrics=metrics,
+                      abort_reason=ABORT_NAMES[int(abort)], seed=int(seed), wall_time_s=wall)
+
+
+def evaluate(gains: Any, scenario: Scenario, seeds: Any) -> list[Evaluation]:
+    """Simulate B candidates on a scenario and return their costs (architecture.md).
+
+    Args:
+        gains: [B, 15] (or [15]) in ``sim.gains.GAIN_NAMES`` order. NaN, inf or negative
+            entries are not an error: that candidate gets a finite penalty and
+            ``abort_reason == "invalid_gains"``.
+        scenario: the ``Scenario``.
+        seeds: [B] non-negative integers, one gust realisation per candidate
+            (ignored when turbulence is off or its ``seed_mode`` is ``"fixed"``).
+
+    Returns:
+        One ``Evaluation`` per candidate, in order.
+
+    Raises:
+        TypeError, ValueError: for a malformed gains array, seeds or scenario.
+    """
+    if not isinstance(scenario, Scenario):
+        raise TypeError("scenario must be a sim.params.Scenario")
+    g = _check_gains(gains)
+    s = _seeds_for(scenario, seeds, g.shape[0])
+    terms, metrics, aborts, _, wall = _run(g, scenario, s, record=False)
+    share = wall / max(g.shape[0], 1)
+    return [_evaluation(terms[b], metrics[b], int(aborts[b]), int(s[b]), scenario, share)
+            for b in range(len(s))]
+
+
+def simulate_trace(gains: Any, scenario: Scenario, seed: int = 0) -> Trace:
+    """One run with every control step logged (for reports and the dashboard, not for optimization).
+
+    Args:
+        gains: [15].
+        scenario: the ``Scenario``.
+        seed: gust seed.
+
+    Returns:
+        The ``Trace``; its ``evaluation`` equals ``evaluate(gains[None], scenario, [seed])[0]``.
+    """
+    if not isinstance(scenario, Scenario):
+        raise TypeError("scenario must be a sim.params.Scenario")
+    g = _check_gains(gains)
+    if g.shape[0] != 1:
+        raise ValueError("simulate_trace takes one gain vector [15]")
+    s = _seeds_for(scenario, [seed], 1)
+    terms, metrics, aborts, rec, wall = _run(g, scenario, s, record=True)
+    n = int(metrics[0, M_STEPS])
+    r = rec[0, :n]
+    ev = _evaluation(terms[0], metrics[0], int(aborts[0]), int(s[0]), scenario, wall)
+    return Trace(t=r[:, REC_T].copy(), position=r[:, REC_X:REC_Z + 1].copy(),
+                 velocity=r[:, REC_VX:REC_VZ + 1].copy(), euler=r[:, REC_ROLL:REC_PITCH + 2].copy(),
+                 body_rates=r[:, REC_P:REC_R + 1].copy(), rpm=r[:, REC_RPM1:REC_RPM1 + 4].copy(),
+                 thrust=r[:, REC_THRUST].copy(), power=r[:, REC_POWER].copy(), swl_db=r[:, REC_SWL].copy(),
+                 wind=r[:, REC_WX:REC_WZ + 1].copy(), waypoint_index=r[:, REC_WP].astype(np.int64),
+                 evaluation=ev, scenario=scenario)
+
+
+__all__ = ["METRIC_NAMES", "TERM_NAMES", "Evaluation", "Trace", "evaluate", "hover_point", "simulate_trace"]

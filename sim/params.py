@@ -1,0 +1,314 @@
+"""Vehicle, environment and run settings as frozen, JSON-serializable values.
+
+Everything that changes a simulation result lives in a :class:`Scenario`, so
+its hash (:meth:`Scenario.key`) identifies a result. Defaults are the paper's
+Table E.8 and the constants of ``docs/physics.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import typing
+from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+from sim.missions import Mission, load_mission
+
+KNOT_M_S = 0.514444
+FOOT_M = 0.3048
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """Quadrotor parameters (paper Table E.8).
+
+    Attributes:
+        mass_kg: m [kg].
+        inertia_kg_m2: (I_x, I_y, I_z) [kg m^2].
+        arm_m: l, centre to rotor axis [m].
+        rotor_drag_factor: d of the paper's mixer [N m s^2]; informative only, since
+            the mixer takes k_Q/k_T from the rotor model (physics.md, Mixer).
+        drag_coeff: C_d (x, y, z), linear translational drag on air-relative velocity [N s/m].
+        rate_damping: C_a (x, y, z), quadratic body-rate damping [N m s^2].
+        rotor_inertia_kg_m2: J_r, rotor plus shaft [kg m^2].
+        max_rpm: rotor speed limit [RPM].
+        max_tilt_deg: roll/pitch command limit [deg].
+        max_horizontal_speed_kmh, max_vertical_speed_kmh: speed command limits [km/h].
+        rotor_diameter_m, hub_radius_m: geometry (Eq. 12 opt-in coupling) [m].
+    """
+
+    mass_kg: float = 5.2
+    inertia_kg_m2: tuple[float, float, float] = (3.8e-3, 3.8e-3, 7.1e-3)
+    arm_m: float = 0.32
+    rotor_drag_factor: float = 7.5e-7
+    drag_coeff: tuple[float, float, float] = (0.1, 0.1, 0.15)
+    rate_damping: tuple[float, float, float] = (0.1, 0.1, 0.15)
+    rotor_inertia_kg_m2: float = 6e-5
+    max_rpm: float = 3000.0
+    max_tilt_deg: float = 30.0
+    max_horizontal_speed_kmh: float = 50.0
+    max_vertical_speed_kmh: float = 20.0
+    rotor_diameter_m: float = 0.6
+    hub_radius_m: float = 0.02
+
+
+@dataclass(frozen=True)
+class Environment:
+    """Gravity [m/s^2] and air density [kg/m^3]."""
+
+    gravity_m_s2: float = 9.81
+    air_density_kg_m3: float = 1.225
+
+
+@dataclass(frozen=True)
+class TurbulenceSettings:
+    """Dryden turbulence, MIL-F-8785C low altitude (physics.md, Turbulence).
+
+    Attributes:
+        enabled: turbulence on/off.
+        w20_knots: wind speed at 20 ft [kt]; 15 kt is "moderate".
+        min_airspeed_m_s: floor on the speed that converts the spatial spectrum into time
+            (Taylor's frozen field). ``None`` uses W20, i.e. eddies advected by the mean
+            wind past a hovering vehicle; without a floor a hovering vehicle would see a
+            frozen gust field.
+        min_altitude_ft: floor on h in the scale-length formulas [ft].
+        seed_mode: ``"per_evaluation"`` uses the seed given to ``evaluate``; ``"fixed"``
+            uses ``fixed_seed`` for every candidate (common random numbers).
+        fixed_seed: seed used when ``seed_mode == "fixed"``.
+        paper_thrust_augmentation: add the paper's Eq. 12-14 thrust increment (opt-in;
+            about 190 N per rotor per m/s of vertical gust at hover, physics.md).
+    """
+
+    enabled: bool = False
+    w20_knots: float = 15.0
+    min_airspeed_m_s: float | None = None
+    min_altitude_ft: float = 10.0
+    seed_mode: str = "per_evaluation"
+    fixed_seed: int = 0
+    paper_thrust_augmentation: bool = False
+
+    def __post_init__(self) -> None:
+        if self.seed_mode not in ("per_evaluation", "fixed"):
+            raise ValueError("turbulence.seed_mode must be 'per_evaluation' or 'fixed'")
+        if not (math.isfinite(self.w20_knots) and self.w20_knots >= 0):
+            raise ValueError("turbulence.w20_knots must be finite and >= 0")
+
+
+@cache
+def _shipped_weights() -> dict[str, float]:
+    try:
+        text = (Path(__file__).resolve().parent / "assets" / "cost_weights.json").read_text()
+    except FileNotFoundError:
+        return {}
+    return dict(json.loads(text)["weights"])
+
+
+@dataclass(frozen=True)
+class CostWeights:
+    """Weights and shape constants of the cost (paper Eq. 17, Table 3).
+
+    The default weights are the calibrated ones shipped in
+    ``sim/assets/cost_weights.json`` (``python -m sim.cost calibrate``).
+
+    Attributes:
+        mission_time, final_distance, attitude_oscillation, thrust_oscillation,
+            completion, overshoot, power, noise: w_t, w_d, w_o, w_to, w_c, w_os, w_p, w_n.
+        no_movement: weight of C_nm (1 in Eq. 17).
+        gamma_d: exponent of the final distance.
+        noise_p: p of the p-norm of the SWL series.
+        completion_penalty: P_c for missing every waypoint (scaled by the fraction missed).
+        no_movement_penalty: P_nm.
+    """
+
+    mission_time: float = field(default_factory=lambda: _shipped_weights().get("mission_time", 1.0))
+    final_distance: float = field(default_factory=lambda: _shipped_weights().get("final_distance", 1.0))
+    attitude_oscillation: float = field(
+        default_factory=lambda: _shipped_weights().get("attitude_oscillation", 1.0))
+    thrust_oscillation: float = field(
+        default_factory=lambda: _shipped_weights().get("thrust_oscillation", 0.0))
+    completion: float = field(default_factory=lambda: _shipped_weights().get("completion", 1.0))
+    overshoot: float = field(default_factory=lambda: _shipped_weights().get("overshoot", 1.0))
+    power: float = field(default_factory=lambda: _shipped_weights().get("power", 1e-3))
+    noise: float = field(default_factory=lambda: _shipped_weights().get("noise", 1e-22))
+    no_movement: float = 1.0
+    gamma_d: float = 0.9
+    noise_p: float = 12.0
+    completion_penalty: float = 1000.0
+    no_movement_penalty: float = 1000.0
+
+
+@dataclass(frozen=True)
+class NoiseSettings:
+    """Acoustic settings (paper Section 2.3, Appendix D-E; physics.md, Acoustics).
+
+    Attributes:
+        cell_size_m: ground grid cell [m].
+        grid_size_m: side of the square ground grid [m].
+        culling_radius_m: receivers farther than this from the ground projection are skipped [m].
+        temperature_c, relative_humidity_pct, pressure_kpa: ISO 9613-1 atmosphere.
+        directivity: add the optional directivity index.
+    """
+
+    cell_size_m: float = 2.0
+    grid_size_m: float = 100.0
+    culling_radius_m: float = 14.0
+    temperature_c: float = 15.0
+    relative_humidity_pct: float = 60.0
+    pressure_kpa: float = 101.325
+    directivity: bool = False
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """Time stepping, mission logic and abort rules (physics.md; paper Table E.8).
+
+    Attributes:
+        dt_s: control step [s] (125 Hz).
+        substeps: RK4 substeps of the rigid body per control step (physics.md: 4).
+        horizon_s: mission time limit [s].
+        switch_radius_m: a waypoint counts as reached within this distance [m].
+        end_radius_m: the mission ends when the last waypoint is within this distance [m].
+        no_movement_time_s, no_movement_eps_m: abort "no_movement" if the vehicle has not
+            moved this far from the start by that time.
+        first_waypoint_timeout_s: abort "no_progress_first_waypoint" after this time.
+        divergence_margin_m: abort on leaving the mission's bounding box (start and waypoints)
+            by more than this [m], horizontally or in altitude.
+    """
+
+    dt_s: float = 0.008
+    substeps: int = 4
+    horizon_s: float = 150.0
+    switch_radius_m: float = 2.0
+    end_radius_m: float = 2.0
+    no_movement_time_s: float = 5.0
+    no_movement_eps_m: float = 0.5
+    first_waypoint_timeout_s: float = 60.0
+    divergence_margin_m: float = 500.0
+
+    def __post_init__(self) -> None:
+        if not (self.dt_s > 0 and math.isfinite(self.dt_s)):
+            raise ValueError("sim.dt_s must be positive")
+        if not (isinstance(self.substeps, int) and 1 <= self.substeps <= 64):
+            raise ValueError("sim.substeps must be an integer in [1, 64]")
+        if not (self.horizon_s > 0 and math.isfinite(self.horizon_s)):
+            raise ValueError("sim.horizon_s must be positive")
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """Fixed parts of the cascade PID (physics.md, Controller).
+
+    Attributes:
+        yaw_gains: fixed yaw set (Kp, Ki, Kd).
+        yaw_setpoint_rad: yaw target (paper: 0).
+        derivative_filter_tau_s: first-order filter on the measured derivative; 0 = off.
+        integral_clamp_fraction: |Ki I| <= this x the loop's output limit.
+        hover_ff_cap: cap of 1 / (cos roll cos pitch) in the hover feed-forward.
+    """
+
+    yaw_gains: tuple[float, float, float] = (0.5, 1e-6, 0.1)
+    yaw_setpoint_rad: float = 0.0
+    derivative_filter_tau_s: float = 0.0
+    integral_clamp_fraction: float = 0.4
+    hover_ff_cap: float = 1.5
+
+
+_T = typing.TypeVar("_T")
+
+
+def _to_jsonable(obj: Any) -> Any:
+    if isinstance(obj, Mission):
+        return obj.to_dict()
+    if dataclasses.is_dataclass(obj):
+        return {f.name: _to_jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, tuple | list):
+        return [_to_jsonable(v) for v in obj]
+    return obj
+
+
+def _from_jsonable(cls: type[_T], d: dict[str, Any], where: str) -> _T:
+    if not isinstance(d, dict):
+        raise ValueError(f"{where} must be an object")
+    names = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = set(d) - set(names)
+    if unknown:
+        raise ValueError(f"{where}: unknown field(s) {sorted(unknown)}")
+    kwargs = {}
+    for key, value in d.items():
+        kwargs[key] = tuple(value) if isinstance(value, list) else value
+    try:
+        return cls(**kwargs)
+    except TypeError as exc:
+        raise ValueError(f"{where}: {exc}") from exc
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything an evaluation depends on, apart from the gains and the seed.
+
+    Attributes:
+        mission: the waypoint mission.
+        vehicle, environment, turbulence, cost_weights, noise, sim, controller: settings.
+        rotor_model: rotor table kind passed to ``sim.rotor.table.default_rotor_table``.
+    """
+
+    mission: Mission
+    vehicle: Vehicle = field(default_factory=Vehicle)
+    environment: Environment = field(default_factory=Environment)
+    turbulence: TurbulenceSettings = field(default_factory=TurbulenceSettings)
+    cost_weights: CostWeights = field(default_factory=CostWeights)
+    noise: NoiseSettings = field(default_factory=NoiseSettings)
+    sim: SimSettings = field(default_factory=SimSettings)
+    controller: ControllerSettings = field(default_factory=ControllerSettings)
+    rotor_model: str = "surrogate"
+
+    _PARTS: typing.ClassVar[dict[str, type]] = {
+        "vehicle": Vehicle,
+        "environment": Environment,
+        "turbulence": TurbulenceSettings,
+        "cost_weights": CostWeights,
+        "noise": NoiseSettings,
+        "sim": SimSettings,
+        "controller": ControllerSettings,
+    }
+
+    @classmethod
+    def default(cls, mission: str | Mission = "training_composite", turbulence: bool = False) -> Scenario:
+        """The paper's setting on a packaged (or given) mission, turbulence off or on."""
+        m = load_mission(mission) if isinstance(mission, str) else mission
+        return cls(mission=m, turbulence=TurbulenceSettings(enabled=bool(turbulence)))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe nested dict (``from_dict`` inverts it)."""
+        return _to_jsonable(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Scenario:
+        """Rebuild from :meth:`to_dict` output; missing parts take their defaults.
+
+        Raises:
+            ValueError: naming the offending part or field.
+        """
+        if not isinstance(d, dict) or "mission" not in d:
+            raise ValueError("scenario must be an object with a 'mission'")
+        unknown = set(d) - set(cls._PARTS) - {"mission", "rotor_model"}
+        if unknown:
+            raise ValueError(f"scenario: unknown field(s) {sorted(unknown)}")
+        mission = d["mission"]
+        m = load_mission(mission) if isinstance(mission, str) else Mission.from_dict(mission)
+        parts = {k: _from_jsonable(c, d[k], k) for k, c in cls._PARTS.items() if k in d}
+        return cls(mission=m, rotor_model=str(d.get("rotor_model", "surrogate")), **parts)
+
+    def key(self) -> str:
+        """sha256 of the canonical JSON form: equal scenarios, equal keys."""
+        text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"), allow_nan=False)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    def replace(self, **changes: Any) -> Scenario:
+        """A copy with top-level fields replaced (``dataclasses.replace``)."""
+        return dataclasses.replace(self, **changes)
