@@ -68,7 +68,17 @@ def create_app(
     Returns:
         The ASGI application.
     """
-    from api.routes import campaigns, controllers, dashboard, evaluations, missions, studies, system, trials
+    from api.routes import (
+        campaigns,
+        controllers,
+        dashboard,
+        docs,
+        evaluations,
+        missions,
+        studies,
+        system,
+        trials,
+    )
     from api.runner import EvaluationRunner
     from api.seed import seed
 
@@ -104,7 +114,7 @@ def create_app(
         description=DESCRIPTION,
         lifespan=lifespan,
         generate_unique_id_function=_operation_id,
-        docs_url="/docs",
+        docs_url=None,  # served by api.routes.docs from local files, not a CDN
         redoc_url=None,
         openapi_url="/openapi.json",
     )
@@ -117,6 +127,7 @@ def create_app(
         app.include_router(module.router, prefix=API_PREFIX, responses=COMMON_RESPONSES)
     app.include_router(system.router)
     app.include_router(dashboard.router)
+    app.include_router(docs.router)
 
     if settings.api_cors_origins:
         app.add_middleware(

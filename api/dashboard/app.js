@@ -4,7 +4,15 @@
 "use strict";
 
 const API = "/api/v1";
-const state = { key: sessionStorage.getItem("hushtune.key") || "", study: null, selected: new Set(), stream: null };
+const state = {
+  key: sessionStorage.getItem("hushtune.key") || "", study: null, studyStatus: null, selected: new Set(),
+  stream: null, drawn: { convergence: 0, best: 0 },
+};
+// Which study transitions make sense from which status (the API answers 409 to the others).
+const ACTIONS = {
+  pause: ["queued", "running"], resume: ["paused"], cancel: ["queued", "running", "paused"],
+};
+const PLOT_CONFIG = { responsive: true, displaylogo: false };
 
 function $(sel) { return document.querySelector(sel); }
 function fmt(v, digits = 2) {
@@ -12,6 +20,9 @@ function fmt(v, digits = 2) {
   if (typeof v !== "number") return String(v);
   return Math.abs(v) >= 1e4 ? v.toExponential(2) : v.toFixed(digits);
 }
+// Counts (evaluations, waypoints, steps) print as integers; everything else with fixed decimals.
+function fmtCount(v) { return typeof v === "number" && Number.isInteger(v) ? String(v) : fmt(v); }
+const COUNT_TERM = /^(n_|waypoints_reached$)|_steps$|_count$/;
 function duration(s) {
   if (s === null || s === undefined) return "–";
   s = Math.round(s);
@@ -28,6 +39,43 @@ function text(tag, value, cls) {
   if (cls) el.className = cls;
   return el;
 }
+function row(cells, cls) {
+  const tr = document.createElement("tr");
+  if (cls) tr.className = cls;
+  for (const c of cells) tr.append(typeof c === "object" && c !== null ? c : text("td", c));
+  return tr;
+}
+// plotly.js 3 takes titles only as {text}; a bare string is silently ignored.
+function layout(title, xTitle, yTitle, extra = {}) {
+  return Object.assign({
+    title: { text: title, x: 0.02, xanchor: "left", font: { size: 15 } },
+    margin: { t: 48, r: 16, b: 56, l: 64 },
+    xaxis: { title: { text: xTitle }, automargin: true },
+    yaxis: { title: { text: yTitle }, automargin: true },
+    legend: { orientation: "h", x: 0, y: -0.2 },
+    font: { family: "system-ui, sans-serif", size: 12 },
+    paper_bgcolor: "#fff", plot_bgcolor: "#fff",
+  }, extra);
+}
+// The y axis of a convergence plot: framed on the best-so-far curve, with room for the typical
+// trial (the median) but not for failure penalties and wild early samples, which would
+// flatten the curve against the bottom; log once the frame spans more than a decade.
+function costAxis(best, trials) {
+  const pos = (a) => a.filter((x) => typeof x === "number" && x > 0 && Number.isFinite(x));
+  const b = pos(best), t = pos(trials).sort((u, v) => u - v);
+  if (!b.length) return { axis: { title: { text: "cost (lower is better)" }, automargin: true }, hi: Infinity };
+  const lo = Math.min(...b) * 0.92;
+  const median = t.length ? t[Math.floor(0.5 * (t.length - 1))] : 0;
+  const hi = Math.max(Math.max(...b) * 1.25, median);
+  const type = hi / lo > 10 ? "log" : "linear";
+  const range = type === "log" ? [Math.log10(lo), Math.log10(hi)] : [lo, hi];
+  return { axis: { title: { text: "cost (lower is better)" }, type, range, automargin: true }, hi };
+}
+function xTitleOf(x) { return x === "evaluations" ? "evaluations" : "active wall time [s]"; }
+
+class ApiError extends Error {
+  constructor(status, code, message) { super(`${status} ${code}: ${message}`); this.status = status; }
+}
 
 async function api(path, options = {}) {
   const headers = Object.assign({ "Accept": "application/json" }, options.headers || {});
@@ -41,7 +89,11 @@ async function api(path, options = {}) {
   const data = await res.json().catch(() => ({}));
   if (!res.ok) {
     const err = data.error || {};
-    throw new Error(`${res.status} ${err.code || ""}: ${err.message || res.statusText}`);
+    let msg = err.message || res.statusText;
+    const scope = (options.method || "GET") === "GET" ? "read" : "read,write";
+    if (res.status === 401) msg += ` — paste an API key with the ${scope.replace(",", " and ")} scope${scope === "read" ? "" : "s"} above (hushtune apikey create --name NAME --scopes ${scope})`;
+    if (res.status === 403) msg += " — this needs a key with the write scope that owns the study (or an admin key)";
+    throw new ApiError(res.status, err.code || "", msg);
   }
   return data;
 }
@@ -51,16 +103,36 @@ document.querySelectorAll("nav button").forEach((b) => b.addEventListener("click
   document.querySelectorAll("nav button").forEach((o) => o.classList.toggle("active", o === b));
   for (const v of ["studies", "compare", "replay"]) $("#view-" + v).hidden = v !== b.dataset.view;
   if (b.dataset.view === "replay") loadReplayChoices();
+  if (b.dataset.view === "compare") showCompareSelection();
 }));
+
+// How the page is authenticated, in words: with a pasted key, or anonymously on a public-read server.
+function showAuth(anonymousOk) {
+  const who = $("#whoami");
+  if (state.key) {
+    who.textContent = `using key ${state.key.slice(0, 13)}… (kept in this tab only)`;
+    who.className = "auth ok";
+  } else if (anonymousOk) {
+    who.textContent = "public read: viewing without a key; paste a write key to pause, cancel or fly";
+    who.className = "auth ok";
+  } else {
+    who.textContent = "no key: this server needs an API key with the read scope";
+    who.className = "auth missing";
+  }
+  $("#forget").hidden = !state.key;
+}
 $("#keyform").addEventListener("submit", (e) => {
   e.preventDefault();
   state.key = $("#apikey").value.trim();
   sessionStorage.setItem("hushtune.key", state.key);
   $("#apikey").value = "";
-  $("#whoami").textContent = state.key ? "key " + state.key.slice(0, 13) + "…" : "";
   refreshStudies();
 });
-if (state.key) $("#whoami").textContent = "key " + state.key.slice(0, 13) + "…";
+$("#forget").addEventListener("click", () => {
+  state.key = "";
+  sessionStorage.removeItem("hushtune.key");
+  refreshStudies();
+});
 
 // ---------------------------------------------------------------- studies list
 async function refreshStudies() {
@@ -68,86 +140,155 @@ async function refreshStudies() {
   try {
     const page = await api(`/studies?limit=100${status ? "&status=" + status : ""}`);
     showError("");
+    showAuth(true);
     const body = $("#studies tbody");
     body.replaceChildren();
+    if (!page.data.length) {
+      const td = text("td", status ? `no ${status} studies` : "no studies yet: submit one with POST /api/v1/studies", "muted");
+      td.colSpan = 9;
+      body.append(row([td]));
+    }
     for (const s of page.data) {
       const p = s.progress;
-      const tr = document.createElement("tr");
       const box = document.createElement("input");
-      box.type = "checkbox"; box.checked = state.selected.has(s.id);
+      box.type = "checkbox"; box.checked = state.selected.has(s.id); box.title = "include in Compare";
       box.addEventListener("click", (e) => {
         e.stopPropagation();
         if (box.checked) state.selected.add(s.id); else state.selected.delete(s.id);
       });
-      const cb = document.createElement("td"); cb.append(box); tr.append(cb);
-      tr.append(text("td", s.id), text("td", s.name), text("td", s.algorithm),
-        text("td", s.status, "status-" + s.status));
+      const cb = document.createElement("td"); cb.append(box);
       const bar = document.createElement("td");
       const outer = document.createElement("span"); outer.className = "bar";
       const inner = document.createElement("span"); inner.style.width = Math.round(100 * (p.fraction || 0)) + "%";
-      outer.append(inner); bar.append(outer, text("span", ` ${p.evaluations_done}/${p.max_evaluations ?? "∞"}`, "muted"));
-      tr.append(bar, text("td", fmt(p.best_cost)), text("td", fmt(p.evaluations_per_s)), text("td", duration(p.eta_seconds)));
+      outer.append(inner);
+      bar.append(outer, text("span", ` ${p.evaluations_done}/${p.max_evaluations ?? "∞"}`, "muted"));
+      const tr = row([cb, text("td", s.id, "num"), s.name, s.algorithm, text("td", s.status, "status status-" + s.status),
+        bar, text("td", fmt(p.best_cost), "num"), text("td", fmt(p.evaluations_per_s), "num"),
+        text("td", s.status === "running" || s.status === "queued" ? duration(p.eta_seconds) : "–", "num")],
+      s.id === state.study ? "selected" : "");
       tr.addEventListener("click", () => openStudy(s.id));
       body.append(tr);
     }
-  } catch (err) { showError(err.message); }
+  } catch (err) {
+    if (err.status === 401) {
+      showAuth(false);
+      $("#studies tbody").replaceChildren();
+    }
+    showError(err.message);
+  }
 }
 $("#filter-status").addEventListener("change", refreshStudies);
 setInterval(() => { if (!$("#view-studies").hidden) refreshStudies(); }, 3000);
 
 // ---------------------------------------------------------------- one study
+function showStudyHeader(s) {
+  state.studyStatus = s.status;
+  $("#study-title").textContent = `Study ${s.id}: ${s.name}`;
+  const st = $("#study-status");
+  st.textContent = `${s.algorithm} · ${s.spec.mission} · ${s.status}${s.stop_reason && s.stop_reason !== s.status ? " (" + s.stop_reason + ")" : ""}`;
+  document.querySelectorAll("#study-detail [data-action]").forEach((b) => {
+    b.disabled = !ACTIONS[b.dataset.action].includes(s.status);
+  });
+}
+
 async function openStudy(id) {
   state.study = id;
   $("#study-detail").hidden = false;
   try {
-    const s = await api(`/studies/${id}`);
-    $("#study-title").textContent = `Study ${s.id}: ${s.name} (${s.algorithm}, ${s.status})`;
+    showStudyHeader(await api(`/studies/${id}`));
   } catch (err) { showError(err.message); }
   await Promise.all([drawConvergence(), drawBest()]);
   followEvents(id);
 }
 
+// The best-so-far curve (server-downsampled), over every finished trial's cost when x is evaluations.
 async function drawConvergence() {
-  const id = state.study, x = $("#conv-x").value;
+  const id = state.study, x = $("#conv-x").value, ticket = ++state.drawn.convergence;
   try {
-    const c = await api(`/studies/${id}/convergence?x=${x}&points=400`);
-    Plotly.react("plot-convergence", [{
+    const [c, trials] = await Promise.all([
+      api(`/studies/${id}/convergence?x=${x}&points=400`),
+      x === "evaluations" ? api(`/studies/${id}/trials?sort=number&status=complete&fields=number,cost&limit=1000`) : null,
+    ]);
+    if (ticket !== state.drawn.convergence || id !== state.study) return;
+    const traces = [{
       x: c.points.map((p) => p.x), y: c.points.map((p) => p.best_cost),
-      mode: "lines+markers", line: { shape: "hv" }, name: "best so far",
-      text: c.points.map((p) => "trial " + p.trial_number),
-    }], {
-      title: "Convergence", margin: { t: 40 },
-      xaxis: { title: x === "evaluations" ? "evaluations" : "active wall time [s]" },
-      yaxis: { title: "best cost", type: "log" },
-    }, { responsive: true });
+      mode: "lines+markers", line: { shape: "hv", width: 2.5, color: "#1f5fbf" }, marker: { size: 6 }, name: "best so far",
+      text: c.points.map((p) => "trial " + p.trial_number), hovertemplate: "%{x}: %{y:.2f} (%{text})<extra></extra>",
+    }];
+    let trialCosts = [];
+    const frame = () => costAxis(traces[0].y, trialCosts);
+    if (trials && trials.data.length) {
+      const ts = trials.data.filter((t) => typeof t.cost === "number");
+      traces.push({
+        x: ts.map((t) => t.number + 1), y: ts.map((t) => t.cost), mode: "markers", name: "each trial",
+        marker: { size: 5, color: "rgba(120,130,150,0.45)" }, hovertemplate: "trial %{text}: %{y:.2f}<extra></extra>",
+        text: ts.map((t) => String(t.number)),
+      });
+      trialCosts = traces[1].y;
+      const hi = frame().hi, above = trialCosts.filter((v) => v > hi).length;
+      const notes = [];
+      if (trials.count > ts.length) notes.push(`first ${ts.length} of ${trials.count}`);
+      if (above) notes.push(`${above} above the frame`);
+      if (notes.length) traces[1].name = `each trial (${notes.join(", ")})`;
+    }
+    const title = c.points.length
+      ? `Convergence · ${c.evaluations_done} evaluations, ${c.improvements} improvement${c.improvements === 1 ? "" : "s"}`
+      : "Convergence · no finished trial yet";
+    Plotly.react("plot-convergence", traces,
+      layout(title, xTitleOf(x), "cost (lower is better)", { yaxis: frame().axis }), PLOT_CONFIG);
   } catch (err) { showError(err.message); }
 }
 $("#conv-x").addEventListener("change", drawConvergence);
 
+function changeCell(t, colour) {
+  const pct = t.change_pct === null || t.change_pct === undefined ? null : Math.abs(t.change_pct) < 0.05 ? 0 : t.change_pct;
+  const ch = pct === null ? "–" : (pct > 0 ? "+" : "") + pct.toFixed(1) + " %";
+  // Cost terms: lower is better, so a fall is good news. Indicators have no single good direction.
+  const cls = !colour || !pct ? "num" : pct < 0 ? "num good" : "num bad";
+  return text("td", ch, cls);
+}
+
 async function drawBest() {
-  const body = $("#best-table tbody");
-  body.replaceChildren();
+  const body = $("#best-table tbody"), id = state.study, ticket = ++state.drawn.best;
   try {
-    const b = await api(`/studies/${state.study}/best`);
+    const b = await api(`/studies/${id}/best`);
+    if (ticket !== state.drawn.best || id !== state.study) return;
+    body.replaceChildren();
     const terms = b.terms.filter((t) => t.term !== "total");
+    const base = b.baseline === "warm_start" ? "warm start" : b.baseline;
+    // Horizontal bars keep the term names readable; the first term stays on top.
     Plotly.react("plot-decomposition", [
-      { type: "bar", name: "baseline (" + b.baseline + ")", x: terms.map((t) => t.term), y: terms.map((t) => t.baseline) },
-      { type: "bar", name: "best (trial " + b.trial_number + ")", x: terms.map((t) => t.term), y: terms.map((t) => t.best) },
-    ], { title: "Cost decomposition vs baseline", barmode: "group", margin: { t: 40, b: 110 } }, { responsive: true });
-    for (const t of b.terms.concat(b.metrics)) {
-      const tr = document.createElement("tr");
-      const ch = t.change_pct === null ? "–" : (t.change_pct > 0 ? "+" : "") + t.change_pct.toFixed(1) + " %";
-      tr.append(text("td", t.term), text("td", fmt(t.best)), text("td", fmt(t.baseline)),
-        text("td", ch, t.change_pct > 0 ? "pos" : "neg"));
-      body.append(tr);
+      { type: "bar", orientation: "h", name: `baseline (${base})`, y: terms.map((t) => t.term), x: terms.map((t) => t.baseline),
+        marker: { color: "#9aa5b8" }, hovertemplate: "%{y}: %{x:.2f}<extra>baseline</extra>" },
+      { type: "bar", orientation: "h", name: `best (trial ${b.trial_number})`, y: terms.map((t) => t.term), x: terms.map((t) => t.best),
+        marker: { color: "#1f5fbf" }, hovertemplate: "%{y}: %{x:.2f}<extra>best</extra>" },
+    ], layout(`Cost decomposition · best ${fmt(b.cost)} vs ${base} ${fmt(b.baseline_cost)}`, "cost term (lower is better)", "", {
+      barmode: "group", yaxis: { autorange: "reversed", automargin: true },
+    }), PLOT_CONFIG);
+    const section = (label) => { const th = text("th", label); th.colSpan = 4; return row([th], "section"); };
+    body.append(section("cost terms (lower is better)"));
+    for (const t of b.terms) {
+      body.append(row([t.term, text("td", fmt(t.best), "num"), text("td", fmt(t.baseline), "num"), changeCell(t, true)],
+        t.term === "total" ? "total" : ""));
     }
+    body.append(section("flight indicators"));
+    for (const t of b.metrics) {
+      const f = COUNT_TERM.test(t.term) ? fmtCount : fmt;
+      body.append(row([t.term, text("td", f(t.best), "num"), text("td", f(t.baseline), "num"), changeCell(t, false)]));
+    }
+    $("#best-baseline").textContent = `baseline (${base})`;
   } catch (err) {
+    if (ticket !== state.drawn.best) return;
     Plotly.purge("plot-decomposition");
-    body.append(Object.assign(document.createElement("tr"), { textContent: err.message }));
+    body.replaceChildren();
+    const td = text("td", err.status === 404 ? "no best trial yet" : err.message, "muted");
+    td.colSpan = 4;
+    body.append(row([td]));
   }
 }
 
 document.querySelectorAll("#study-detail [data-action]").forEach((b) => b.addEventListener("click", async () => {
+  if (b.dataset.action === "cancel" && !confirm(`Cancel study ${state.study}? A cancelled study cannot be resumed.`)) return;
   try { await api(`/studies/${state.study}/${b.dataset.action}`, { method: "POST" }); showError(""); openStudy(state.study); }
   catch (err) { showError(err.message); }
 }));
@@ -163,7 +304,7 @@ async function followEvents(id) {
     if (!res.ok) return;
     const reader = res.body.getReader();
     const decoder = new TextDecoder();
-    let buf = "";
+    let buf = "", lastRedraw = Date.now();
     for (;;) {
       const { value, done } = await reader.read();
       if (done) break;
@@ -179,29 +320,53 @@ async function followEvents(id) {
         if (!data.length || state.study !== id) continue;
         const ev = JSON.parse(data.join("\n"));
         if (name === "progress" || name === "end") {
-          $("#live").textContent = `${ev.status} · ${ev.evaluations_done}/${ev.max_evaluations ?? "∞"} evaluations · ` +
-            `${fmt(ev.evaluations_per_s)} eval/s · ETA ${duration(ev.eta_seconds)} · best ${fmt(ev.best_cost)}`;
+          const live = name === "end" ? "finished" : "live";
+          const eta = name === "end" ? "" : ` · ETA ${duration(ev.eta_seconds)}`;
+          $("#live").textContent = `${live}: ${ev.status} · ${ev.evaluations_done}/${ev.max_evaluations ?? "∞"} evaluations · ` +
+            `${fmt(ev.evaluations_per_s)} eval/s${eta} · best ${fmt(ev.best_cost)}`;
+          if (ev.status !== state.studyStatus) api(`/studies/${id}`).then(showStudyHeader).catch(() => {});
+          // Extend the curve with the latest trials now and then, not only when a new best arrives.
+          if (name === "progress" && Date.now() - lastRedraw > 5000) { lastRedraw = Date.now(); drawConvergence(); }
         }
         if (name === "best" || name === "end") { drawConvergence(); drawBest(); }
       }
     }
-  } catch (err) { if (err.name !== "AbortError") $("#live").textContent = "stream closed"; }
+  } catch (err) { if (err.name !== "AbortError") $("#live").textContent = "live updates stopped (stream closed)"; }
 }
 
 // ---------------------------------------------------------------- compare
+function showCompareSelection() {
+  $("#cmp-selection").textContent = state.selected.size
+    ? `${state.selected.size} stud${state.selected.size === 1 ? "y" : "ies"} ticked: ${[...state.selected].sort((a, b) => a - b).join(", ")}`
+    : "no study ticked yet";
+}
+
 $("#cmp-go").addEventListener("click", async () => {
   const x = $("#cmp-x").value;
   const traces = [];
+  const body = $("#cmp-table tbody");
+  body.replaceChildren();
   try {
-    for (const id of state.selected) {
-      const [s, c] = await Promise.all([api(`/studies/${id}`), api(`/studies/${id}/convergence?x=${x}&points=400`)]);
-      traces.push({ x: c.points.map((p) => p.x), y: c.points.map((p) => p.best_cost), mode: "lines",
-        line: { shape: "hv" }, name: `${s.id} ${s.name} (${s.algorithm})` });
+    const ids = [...state.selected].sort((a, b) => a - b);
+    const rows = await Promise.all(ids.map((id) => Promise.all([api(`/studies/${id}`), api(`/studies/${id}/convergence?x=${x}&points=400`)])));
+    const costs = [];
+    for (const [s, c] of rows) {
+      // Overlapping curves (same best found by several studies) stay visible: dashed, thicker first.
+      const n = traces.length;
+      traces.push({ x: c.points.map((p) => p.x), y: c.points.map((p) => p.best_cost), mode: "lines+markers",
+        line: { shape: "hv", width: Math.max(1.5, 4 - n), dash: ["solid", "dash", "dot", "dashdot"][n % 4] },
+        marker: { size: 5 }, name: `#${s.id} ${s.name} (${s.algorithm})` });
+      costs.push(...c.points.map((p) => p.best_cost));
+      const p = s.progress;
+      body.append(row([`#${s.id} ${s.name}`, s.algorithm, text("td", s.status, "status status-" + s.status),
+        text("td", fmt(p.best_cost), "num"), text("td", p.evaluations_done, "num"), text("td", duration(p.active_seconds), "num"),
+        text("td", fmt(p.evaluations_per_s), "num"), text("td", c.improvements, "num")]));
     }
-    Plotly.react("plot-compare", traces, {
-      title: "Best cost", xaxis: { title: x === "evaluations" ? "evaluations" : "active wall time [s]" },
-      yaxis: { title: "best cost", type: "log" },
-    }, { responsive: true });
+    Plotly.react("plot-compare", traces, layout("Best cost so far", xTitleOf(x), "best cost (lower is better)", {
+      yaxis: Object.assign(costAxis(costs, []).axis, { title: { text: "best cost (lower is better)" } }),
+      legend: { orientation: "v", x: 1.02, y: 1 },
+    }), PLOT_CONFIG);
+    $("#cmp-table").hidden = !traces.length;
     showError(traces.length ? "" : "tick one or more studies in the Studies list first");
   } catch (err) { showError(err.message); }
 });
@@ -210,56 +375,120 @@ $("#cmp-go").addEventListener("click", async () => {
 async function loadReplayChoices() {
   try {
     const [ctrls, missions] = await Promise.all([api("/controllers?limit=200"), api("/missions?limit=200")]);
-    const cs = $("#rp-controller"); cs.replaceChildren();
+    const cs = $("#rp-controller"), keep = cs.value; cs.replaceChildren();
     for (const c of ctrls.data) cs.append(new Option(`${c.name}${c.cost !== null ? " (cost " + fmt(c.cost) + ")" : ""}`, c.id));
-    const ms = $("#rp-mission"); ms.replaceChildren();
+    if (keep) cs.value = keep;
+    const ms = $("#rp-mission"), keepM = ms.value; ms.replaceChildren();
     for (const m of missions.data) ms.append(new Option(m.name, m.name));
-    ms.value = "unseen_test";
+    ms.value = keepM || "unseen_test";
   } catch (err) { showError(err.message); }
 }
 
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+const INDICATORS = [
+  ["mission_time_s", "mission time", "s"], ["mean_power_w", "mean power", "W"], ["mean_swl_db", "mean source SWL", "dB"],
+  ["mean_spl_receivers_db", "mean SPL at receivers", "dB"], ["waypoints_reached", "waypoints reached", ""],
+  ["n_waypoints", "waypoints", ""], ["final_distance_m", "final distance", "m"],
+];
+const NOISE_LAYERS = {
+  spl_avg_db: "time-averaged SPL (Leq) [dB]", spl_avg_dba: "time-averaged SPL (Leq) [dB(A)]",
+  spl_max_db: "maximum SPL [dB]", spl_max_dba: "maximum SPL [dB(A)]",
+};
+const replay = { ev: null, nm: null, track: null };
+
+function drawIndicators(ev) {
+  const ind = $("#rp-indicators tbody"); ind.replaceChildren();
+  const known = new Set();
+  for (const [k, label, unit] of INDICATORS) {
+    if (!(k in ev.indicators)) continue;
+    known.add(k);
+    const v = ev.indicators[k];
+    ind.append(row([label, text("td", (unit ? fmt(v) : fmtCount(v)) + (unit ? " " + unit : ""), "num")]));
+  }
+  for (const [k, v] of Object.entries(ev.indicators)) if (!known.has(k) && typeof v !== "object") ind.append(row([k, text("td", fmt(v), "num")]));
+  const terms = $("#rp-terms tbody"); terms.replaceChildren();
+  for (const [k, v] of Object.entries(ev.terms || {})) terms.append(row([k, text("td", fmt(v), "num")]));
+  terms.append(row(["total", text("td", fmt(ev.cost), "num")], "total"));
+  $("#rp-tables").hidden = false;
+}
+
+function drawNoiseMap() {
+  const nm = replay.nm, layer = $("#rp-layer").value || "spl_avg_db";
+  if (!nm) return;
+  const z = nm[layer] || nm.spl_avg_db;
+  const unit = layer.endsWith("dba") ? "dB(A)" : "dB";
+  Plotly.react("plot-noisemap", [
+    { type: "heatmap", x: nm.x, y: nm.y, z, colorscale: "Viridis", colorbar: { title: { text: unit } },
+      hovertemplate: "x %{x} m, y %{y} m: %{z:.1f} " + unit + "<extra></extra>" },
+    { x: replay.track[0], y: replay.track[1], mode: "lines", line: { color: "#ff5a36", width: 2 }, name: "ground track" },
+    { x: replay.track[2], y: replay.track[3], mode: "markers+text", text: replay.track[4], textposition: "top center",
+      marker: { color: "#fff", size: 8, line: { color: "#000", width: 1 } }, name: "waypoints" },
+  ], layout(`Ground noise: ${NOISE_LAYERS[layer]} · mean at receivers ${fmt(nm.mean_spl_receivers_db, 1)} dB`, "x [m]", "y [m]", {
+    yaxis: { title: { text: "y [m]" }, scaleanchor: "x", scaleratio: 1, automargin: true, constrain: "domain" },
+    xaxis: { title: { text: "x [m]" }, automargin: true, constrain: "domain" },
+    annotations: [{ text: "blank cells: never heard", xref: "paper", yref: "paper", x: 1, y: -0.13, showarrow: false,
+      xanchor: "right", font: { size: 11, color: "#6b7485" } }],
+  }), PLOT_CONFIG);
+}
+$("#rp-layer").addEventListener("change", drawNoiseMap);
 
 $("#rp-go").addEventListener("click", async () => {
   const status = $("#rp-status");
+  const go = $("#rp-go");
+  go.disabled = true;
+  status.className = "muted";
+  const fail = (msg) => { status.textContent = msg; status.className = "error-inline"; };
   try {
     let ev = await api(`/controllers/${$("#rp-controller").value}/evaluations`, {
       method: "POST", body: { mission: $("#rp-mission").value, turbulence: { enabled: $("#rp-turb").checked } },
     });
+    const t0 = Date.now();
     while (ev.status === "queued" || ev.status === "running") {
-      status.textContent = `evaluation ${ev.id}: ${ev.status}…`;
+      status.textContent = `evaluation ${ev.id}: ${ev.status}… ${Math.round((Date.now() - t0) / 1000)} s`;
       await sleep(1000);
       ev = await api(`/evaluations/${ev.id}`);
     }
-    if (ev.status !== "complete") { status.textContent = `evaluation ${ev.id} failed: ${ev.error}`; return; }
-    status.textContent = `evaluation ${ev.id}: cost ${fmt(ev.cost)}`;
-    const ind = $("#rp-indicators tbody"); ind.replaceChildren();
-    for (const [k, v] of Object.entries(ev.indicators)) {
-      const tr = document.createElement("tr"); tr.append(text("td", k), text("td", fmt(v))); ind.append(tr);
-    }
+    if (ev.status !== "complete") { fail(`evaluation ${ev.id} failed: ${ev.error}`); return; }
+    const abort = (ev.per_seed || []).map((p) => p.abort_reason).filter(Boolean);
+    status.textContent = `evaluation ${ev.id} on ${ev.mission}: cost ${fmt(ev.cost)}${abort.length ? " · aborted: " + abort.join(", ") : ""}`;
+    drawIndicators(ev);
     const tr = await api(`/evaluations/${ev.id}/trace?points=1500`);
+    $("#rp-hint").hidden = true;
+    $("#rp-plots").hidden = false;
     const col = (a, i) => a.map((r) => r[i]);
+    const wpLabels = tr.waypoints.map((_, i) => String(i + 1));
+    replay.track = [col(tr.position, 0), col(tr.position, 1), col(tr.waypoints, 0), col(tr.waypoints, 1), wpLabels];
+    const axis = (t) => ({ title: { text: t }, backgroundcolor: "#f3f5f9", showbackground: true });
     Plotly.react("plot-trajectory", [
-      { type: "scatter3d", mode: "lines", name: "flight", x: col(tr.position, 0), y: col(tr.position, 1), z: col(tr.position, 2) },
-      { type: "scatter3d", mode: "markers", name: "waypoints", x: col(tr.waypoints, 0), y: col(tr.waypoints, 1),
-        z: col(tr.waypoints, 2), marker: { size: 4 } },
-    ], { title: "Trajectory", margin: { t: 40, l: 0, r: 0, b: 0 } }, { responsive: true });
+      { type: "scatter3d", mode: "lines", name: "flight", x: col(tr.position, 0), y: col(tr.position, 1), z: col(tr.position, 2),
+        line: { width: 4, color: tr.t, colorscale: "Blues", cmin: -0.3 * tr.t[tr.t.length - 1] } },
+      { type: "scatter3d", mode: "markers+text", name: "waypoints", x: col(tr.waypoints, 0), y: col(tr.waypoints, 1),
+        z: col(tr.waypoints, 2), text: wpLabels, marker: { size: 4, color: "#ff5a36" }, textfont: { size: 11 } },
+    ], layout("Trajectory (darker = later; numbers: waypoint order)", "", "", {
+      margin: { t: 40, l: 0, r: 0, b: 0 },
+      scene: { aspectmode: "data", xaxis: axis("x [m]"), yaxis: axis("y [m]"), zaxis: axis("z [m]"),
+        camera: { eye: { x: 1.5, y: -1.5, z: 0.9 } } },
+    }), PLOT_CONFIG);
     const deg = (a, i) => a.map((r) => (r[i] * 180) / Math.PI);
-    Plotly.react("plot-attitude", ["roll", "pitch", "yaw"].map((n, i) => ({ x: tr.t, y: deg(tr.euler, i), name: n, mode: "lines" })),
-      { title: "Attitude [deg]", xaxis: { title: "t [s]" }, margin: { t: 40 } }, { responsive: true });
-    Plotly.react("plot-power", [{ x: tr.t, y: tr.power, mode: "lines", name: "power" }],
-      { title: "Power [W]", xaxis: { title: "t [s]" }, margin: { t: 40 } }, { responsive: true });
-    Plotly.react("plot-swl", [{ x: tr.t, y: tr.swl_db, mode: "lines", name: "SWL" }],
-      { title: "Source SWL [dB]", xaxis: { title: "t [s]" }, margin: { t: 40 } }, { responsive: true });
+    Plotly.react("plot-attitude", ["roll", "pitch", "yaw"].map((n, i) => ({ x: tr.t, y: deg(tr.euler, i), name: n, mode: "lines", line: { width: 1.5 } })),
+      layout("Attitude", "t [s]", "angle [deg]"), PLOT_CONFIG);
+    const meanP = ev.indicators.mean_power_w;
+    Plotly.react("plot-power", [{ x: tr.t, y: tr.power, mode: "lines", name: "electrical power", line: { width: 1.5 } }],
+      layout(`Power · mean ${fmt(meanP, 0)} W`, "t [s]", "power [W]", {
+        shapes: meanP ? [{ type: "line", xref: "paper", x0: 0, x1: 1, y0: meanP, y1: meanP, line: { dash: "dash", color: "#888" } }] : [],
+      }), PLOT_CONFIG);
+    const meanSwl = ev.indicators.mean_swl_db, meanSpl = ev.indicators.mean_spl_receivers_db;
+    Plotly.react("plot-swl", [{ x: tr.t, y: tr.swl_db, mode: "lines", name: "source SWL", line: { width: 1.5 } }],
+      layout(`Source sound power level · mean SWL ${fmt(meanSwl, 1)} dB · mean SPL at receivers ${fmt(meanSpl, 1)} dB`,
+        "t [s]", "SWL [dB]", {
+          shapes: meanSwl ? [{ type: "line", xref: "paper", x0: 0, x1: 1, y0: meanSwl, y1: meanSwl, line: { dash: "dash", color: "#888" } }] : [],
+        }), PLOT_CONFIG);
     try {
-      const nm = await api(`/evaluations/${ev.id}/noise-map`);
-      Plotly.react("plot-noisemap", [
-        { type: "heatmap", x: nm.x, y: nm.y, z: nm.spl_avg_db, colorbar: { title: "dB" } },
-        { x: col(tr.position, 0), y: col(tr.position, 1), mode: "lines", line: { color: "white" }, name: "ground track" },
-      ], { title: `Ground noise map (mean SPL at receivers ${fmt(nm.mean_spl_receivers_db)} dB)`, margin: { t: 40 } },
-      { responsive: true });
-    } catch (err) { Plotly.purge("plot-noisemap"); status.textContent += ` · noise map: ${err.message}`; }
-  } catch (err) { status.textContent = err.message; }
+      replay.nm = await api(`/evaluations/${ev.id}/noise-map`);
+      drawNoiseMap();
+    } catch (err) { replay.nm = null; Plotly.purge("plot-noisemap"); status.textContent += ` · noise map: ${err.message}`; }
+  } catch (err) { fail(err.message); }
+  finally { go.disabled = false; }
 });
 
 refreshStudies();

@@ -78,7 +78,8 @@ def test_dashboard_views_draw_against_the_live_api(settings, store, keys: Keys) 
     assert out["errors"] == [] and out["error"] == ""
     assert out["studyRows"] == 1 and out["bestRows"] > 10 and out["controllers"] >= 1
     drawn = out["drawn"]
-    assert drawn["plot-convergence"]["points"] == [3]  # the improvements 300, 250, 200
+    # Best so far: the improvements 300, 250, 200; beside it every finished trial (4).
+    assert drawn["plot-convergence"]["points"] == [3, 4]
     assert drawn["plot-decomposition"]["traces"] == 2
     assert drawn["plot-compare"]["traces"] == 1
     assert "completed" in out["live"]
@@ -86,3 +87,6 @@ def test_dashboard_views_draw_against_the_live_api(settings, store, keys: Keys) 
     for plot in ("plot-trajectory", "plot-attitude", "plot-power", "plot-swl", "plot-noisemap"):
         assert plot in drawn, plot
     assert drawn["plot-attitude"]["traces"] == 3
+    # plotly.js 3 (the one the plotly package ships) ignores a bare-string title; every chart needs {text}.
+    for plot, d in drawn.items():
+        assert isinstance(d["title"], dict) and d["title"]["text"], (plot, d["title"])

@@ -54,7 +54,34 @@ def test_openapi_has_stable_ids_and_error_schema(client: TestClient) -> None:
     post = spec["paths"]["/api/v1/studies"]["post"]
     assert post["responses"]["422"]["content"]["application/json"]["schema"]["$ref"].endswith("/ErrorBody")
     assert "HTTPValidationError" not in spec["components"]["schemas"]
-    assert client.get("/docs").status_code == 200
+
+
+def _referenced_urls(html: str) -> list[str]:
+    # Every URL the page loads or links: src/href attributes and url: "..." in the inline init script.
+    return re.findall(r"""(?:src|href)\s*=\s*["']([^"']+)["']|\burl\s*:\s*["']([^"']+)["']""", html)
+
+
+def test_docs_page_loads_only_local_files(client: TestClient) -> None:
+    page = client.get("/docs")
+    assert page.status_code == 200 and "SwaggerUIBundle" in page.text
+    urls = [a or b for a, b in _referenced_urls(page.text)]
+    assert "/docs/static/swagger-ui-bundle.js" in urls and "/docs/static/swagger-ui.css" in urls
+    assert "/openapi.json" in urls
+    external = [u for u in urls if re.match(r"^(?:[a-z][a-z0-9+.-]*:)?//", u, flags=re.I)]
+    assert external == [], external
+    assert not re.search(r"(?:https?:)?//[a-z0-9.-]+\.[a-z]{2,}", page.text, flags=re.I)
+    csp = page.headers["content-security-policy"]
+    assert "default-src 'self'" in csp and "http" not in csp
+    for url in urls:
+        if url.startswith("/docs/static/"):
+            r = client.get(url)
+            assert r.status_code == 200 and len(r.content) > 1000, url
+    # Swagger UI 5 (not 4) is needed to render the OpenAPI 3.1 document FastAPI writes.
+    bundle = client.get("/docs/static/swagger-ui-bundle.js").text
+    assert client.get("/openapi.json").json()["openapi"].startswith("3.1")
+    assert "oas31" in bundle.lower() or "OpenAPI 3.1" in bundle
+    assert client.get("/docs/static/../app.py").status_code == 404
+    assert client.get("/docs/static/index.html").status_code == 404
 
 
 def test_gain_names_match_the_simulator() -> None:
