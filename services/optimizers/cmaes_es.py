@@ -8,8 +8,13 @@ JSON (every attribute of the `cmaes.CMA` object, type-tagged), not a pickle.
 - The search runs in the unit box (``bounds = [0, 1]^d``; `cmaes` resamples,
   then clips, candidates outside).
 - Default population 30 (the paper's population for GA/PSO/GWO and the batch
-  our scheduler dispatches; `cmaes`' own default would be 12 in 15-D), initial
-  step ``sigma0 = 0.3``, mean at the warm start if given, else the box centre.
+  our scheduler dispatches; `cmaes`' own default would be 12 in 15-D); mean at
+  the warm start if given, else the box centre. Initial step ``sigma0`` (unit
+  box): 0.3 from the centre, but 0.05 around a warm start, because a warm start
+  asks for refinement of a known good point: on the paper's test case 2
+  (bounded box, manual warm start, 1,500 evaluations) sigma0 = 0.3 reached a
+  cost of 204, 0.1 reached 214 and 0.05 reached 155 (baseline 221), since most
+  of the bounded box is infeasible (random search aborts 4 flights in 5).
 - A generation is told to `cmaes` as soon as ``population`` of its candidates
   are back (in arrival order); costs that are inf are replaced by a value worse
   than every finite one (CMA-ES only ranks them). Extra candidates of a generation
@@ -34,14 +39,17 @@ class CmaEs(Optimizer):
     """CMA-ES with generation bookkeeping and JSON state."""
 
     algorithm = "cmaes"
-    DEFAULTS: ClassVar[dict[str, Any]] = {"population": 30, "sigma0": 0.3, "lr_adapt": False}
+    DEFAULTS: ClassVar[dict[str, Any]] = {"population": 30, "sigma0": None, "lr_adapt": False}
+    SIGMA0_COLD = 0.3
+    SIGMA0_WARM = 0.05
     ALIASES: ClassVar[dict[str, str]] = {"popsize": "population"}
 
     @classmethod
     def check_settings(cls, s: dict[str, Any]) -> None:
         _check_number("population", s["population"], lo=2, integer=True)
         s["population"] = int(s["population"])
-        _check_number("sigma0", s["sigma0"], lo=0.0, hi=1.0, lo_open=True)
+        if s["sigma0"] is not None:
+            _check_number("sigma0", s["sigma0"], lo=0.0, hi=1.0, lo_open=True)
         if not isinstance(s["lr_adapt"], bool):
             raise ValueError(f"settings.lr_adapt must be a bool, got {s['lr_adapt']!r}")
 
@@ -51,7 +59,10 @@ class CmaEs(Optimizer):
         mean = self._warm_u.copy() if self._warm_u is not None else np.full(self.dim, 0.5)
         bounds = np.tile(np.array([0.0, 1.0]), (self.dim, 1))
         seed = int(self.rng.integers(0, 2**31 - 1))
-        self.cma = cmaes.CMA(mean=mean, sigma=float(self.settings["sigma0"]), bounds=bounds, seed=seed,
+        sigma0 = self.settings["sigma0"]
+        if sigma0 is None:
+            sigma0 = self.SIGMA0_WARM if self._warm_u is not None else self.SIGMA0_COLD
+        self.cma = cmaes.CMA(mean=mean, sigma=float(sigma0), bounds=bounds, seed=seed,
                              population_size=self.settings["population"], lr_adapt=self.settings["lr_adapt"])
         self._told_u: list[np.ndarray] = []
         self._told_c: list[float] = []
