@@ -1,1 +1,28 @@
-"""hushtune: services/executors."""
+"""Executors: where evaluation batches run (``local`` process pool or ``celery`` fleet).
+
+``make_executor(settings)`` picks one from the settings; both follow the
+contract in ``services.executors.base`` and return identical results.
+"""
+
+from __future__ import annotations
+
+from services.executors.base import Executor, Item, Outcome
+from services.settings import Settings
+
+
+def make_executor(settings: Settings, *, workers: int | None = None) -> Executor:
+    """The executor named by ``settings.executor`` (``local`` or ``celery``)."""
+    if settings.executor == "local":
+        from services.executors.local import LocalExecutor
+
+        return LocalExecutor(
+            workers=workers or settings.local_workers or None, chunk_size=settings.chunk_size
+        )
+    if settings.executor == "celery":
+        from services.executors.celery_executor import CeleryExecutor
+
+        return CeleryExecutor(settings.broker_url, settings.backend_url, chunk_size=settings.chunk_size)
+    raise ValueError(f"executor: unknown executor {settings.executor!r}; use 'local' or 'celery'")
+
+
+__all__ = ["Executor", "Item", "Outcome", "make_executor"]

@@ -1,0 +1,252 @@
+"""Throughput of the study service: evaluations/s and orchestration overhead per trial.
+
+Real simulator (training_composite, ~40-50 ms per evaluation), real GWO, real
+PostgreSQL + Redis, real Celery worker processes (``hushtune worker
+--concurrency 1``), and the local process pool on SQLite for comparison.
+
+Overhead per trial = (wall time of the study - pure simulation time) / trials,
+with one worker, where the pure simulation time is the sum of the simulator's
+own ``wall_time_s`` over the trials; it covers dispatch, broker, ingest,
+optimizer and database. ``pure_sim_scaling_efficiency`` runs one and then two
+bare simulator processes (no queue, no database): the ceiling the machine itself
+puts on the 1 -> 2 worker scaling. It is measured again on a study that already holds
+100,000 stored trials (bulk-inserted with one INSERT ... SELECT).
+
+Run: ``.venv/bin/python benchmarks/throughput.py`` (needs PostgreSQL on
+127.0.0.1:5432 and Redis on 127.0.0.1:6379). Writes
+``benchmarks/results/throughput.json``. Other processes share the 2 cores, so
+the figures may be pessimistic under load.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy import func, select, text
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from services.executors.celery_executor import CeleryExecutor  # noqa: E402
+from services.executors.local import LocalExecutor  # noqa: E402
+from services.store import Store  # noqa: E402
+from services.store.models import Study, Trial  # noqa: E402
+from services.store.testing import fresh_postgres_url, migrated_store  # noqa: E402
+from services.studies.engine import Scheduler  # noqa: E402
+from services.studies.service import create_study  # noqa: E402
+from services.studies.testing import celery_workers  # noqa: E402
+
+BROKER = "redis://127.0.0.1:6379/12"
+N = int(os.environ.get("BENCH_N", 384))  # evaluations per measured study
+BATCH = int(os.environ.get("BENCH_BATCH", 64))  # candidates per generation
+CHUNK = int(os.environ.get("BENCH_CHUNK", 8))  # candidates per Celery task / pool task
+PREFILL = 100_000
+REPS = int(os.environ.get("BENCH_REPS", 2))
+
+
+def _spec(name: str, n: int) -> dict[str, Any]:
+    return {
+        "name": name,
+        "algorithm": "gwo",
+        "settings": {"population": BATCH},
+        "mission": "training_composite",
+        "warm_start": "manual",
+        "budget": {"max_evaluations": n},
+        "batch_size": BATCH,
+        "seed": 1,
+    }
+
+
+def _run(store: Store, executor: Any, sid: int) -> dict[str, float]:
+    sched = Scheduler(store, executor, chunk_size=CHUNK, lease_ttl_s=30, batch_deadline_s=300)
+    with store.transaction() as s:
+        first = s.get(Study, sid).next_number  # type: ignore[union-attr]  # skip prefilled trials
+    t0 = time.perf_counter()
+    outcome = sched.drive(sid)
+    wall = time.perf_counter() - t0
+    assert outcome == "completed", outcome
+    with store.transaction() as s:
+        q = select(func.count(), func.sum(Trial.eval_wall_time_s)).where(
+            Trial.study_id == sid, Trial.number >= first, Trial.status == "complete"
+        )
+        n, sim = s.execute(q).one()
+    n = int(n)
+    return {
+        "n": n,
+        "wall_s": wall,
+        "sim_s": float(sim),
+        "evals_per_s": n / wall,
+        "overhead_ms_per_trial": (wall - float(sim)) / n * 1e3,
+    }
+
+
+def _prefill(store: Store, sid: int, n: int) -> None:
+    """Bulk-insert ``n`` complete trials into study ``sid`` (server-side, one statement)."""
+    gains = json.dumps([0.5] * 15)
+    with store.engine.begin() as conn:
+        conn.execute(
+            text(
+                "INSERT INTO trials (study_id, number, generation, gains, seed, status, attempts, failures, "
+                "cost, mission_time, final_distance, attitude_oscillation, thrust_oscillation, completion, "
+                "overshoot, power, noise, no_movement, created_at, completed_at, elapsed_s) "
+                "SELECT :sid, g, 0, CAST(:gains AS JSON), g, 'complete', 1, 0, 200 + random() * 100, "
+                "80, 1, 50, 1, 0, 40, 14, 13, 0, now(), now(), g * 0.01 FROM generate_series(0, :n - 1) g"
+            ),
+            {"sid": sid, "gains": gains, "n": n},
+        )
+        conn.execute(
+            text(
+                "UPDATE studies SET next_number = :n, n_complete = :n, max_evaluations = :total "
+                "WHERE id = :sid"
+            ),
+            {"sid": sid, "n": n, "total": n + N},
+        )
+        conn.execute(text("ANALYZE trials"))
+
+
+_PURE = """
+import sys, time, numpy as np
+from worker.evaluate import pin_threads
+pin_threads(1)
+from sim.engine import evaluate
+from sim.gains import named_gains
+from sim.params import Scenario
+sc = Scenario.default()
+g = np.repeat(named_gains("manual")[None, :], 8, 0)
+evaluate(g[:1], sc, np.zeros(1, dtype=np.int64))
+t = time.perf_counter(); n = 0
+while time.perf_counter() - t < float(sys.argv[1]):
+    evaluate(g, sc, np.arange(8)); n += 8
+print(n / (time.perf_counter() - t))
+"""
+
+
+def _pure_sim_rate(processes: int, seconds: float = 5.0) -> float:
+    """Evaluations/s of ``processes`` bare simulator processes (no queue, no database)."""
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", _PURE, str(seconds)], cwd=ROOT, stdout=subprocess.PIPE, text=True
+        )
+        for _ in range(processes)
+    ]
+    return sum(float(p.communicate()[0].strip().splitlines()[-1]) for p in procs)
+
+
+def _warm(executor: CeleryExecutor | LocalExecutor, store: Store, n_workers: int) -> None:
+    """Load the simulator (numba cache, rotor table) in every worker before measuring."""
+    with store.transaction(write=True) as s:
+        sid = create_study(
+            s, {**_spec("warm-up", 4 * CHUNK * n_workers), "batch_size": 4 * CHUNK * n_workers}
+        ).id
+    Scheduler(store, executor, chunk_size=CHUNK).drive(sid)
+
+
+def main() -> int:
+    results: dict[str, Any] = {
+        "executor": "celery",
+        "broker": "redis",
+        "database": "postgresql",
+        "evaluations_per_study": N,
+        "batch_size": BATCH,
+        "chunk_size": CHUNK,
+        "mission": "training_composite",
+        "algorithm": "gwo",
+    }
+    subprocess.run(["redis-cli", "-n", "12", "flushdb"], capture_output=True, check=True)
+    with fresh_postgres_url("hushtune_bench") as url, tempfile.TemporaryDirectory() as tmp:
+        store = migrated_store(url)
+        runs: dict[str, dict[str, float]] = {}
+        # 1 and 2 workers alternate REPS times; the best of each is kept, which filters out
+        # bursts of load from other processes on the shared cores.
+        for rep, workers in [(r, w) for r in range(REPS) for w in (1, 2)]:
+            with celery_workers(BROKER, workers, log_dir=Path(tmp), env=None):
+                ex = CeleryExecutor(BROKER, chunk_size=CHUNK)
+                _warm(ex, store, workers)
+                with store.transaction(write=True) as s:
+                    sid = create_study(s, _spec(f"celery-{workers}w-{rep}", N)).id
+                run = _run(store, ex, sid)
+                key = f"celery_{workers}w"
+                if key not in runs or run["evals_per_s"] > runs[key]["evals_per_s"]:
+                    runs[key] = run
+                if workers == 1 and rep == 0:
+                    with store.transaction(write=True) as s:
+                        big = create_study(s, _spec("celery-1w-100k", N)).id
+                    _prefill(store, big, PREFILL)
+                    runs["celery_1w_100k"] = _run(store, ex, big)
+                    with store.transaction() as s:
+                        stored = s.scalar(select(func.count()).select_from(Trial))
+                    results["trials_stored_at_100k_run"] = int(stored or 0)
+                ex.close()
+        store.dispose()
+
+        local_store = migrated_store(f"sqlite:///{Path(tmp) / 'local.db'}")
+        with LocalExecutor(workers=1, chunk_size=CHUNK) as lex:
+            _warm(lex, local_store, 1)
+            with local_store.transaction(write=True) as s:
+                sid = create_study(s, _spec("local-1w", N)).id
+            runs["local_1w"] = _run(local_store, lex, sid)
+        local_store.dispose()
+
+    # The machine's own ceiling: two bare simulator processes on the two cores, no orchestration.
+    pure1, pure2 = _pure_sim_rate(1), _pure_sim_rate(2)
+    results["pure_sim_evals_per_s_1_process"] = round(pure1, 2)
+    results["pure_sim_evals_per_s_2_processes"] = round(pure2, 2)
+    results["pure_sim_scaling_efficiency"] = round(pure2 / (2 * pure1), 3)
+    one, two = runs["celery_1w"], runs["celery_2w"]
+    results.update(
+        {
+            "evals_per_s_1_worker": round(one["evals_per_s"], 2),
+            "evals_per_s_2_workers": round(two["evals_per_s"], 2),
+            "scaling_efficiency": round(two["evals_per_s"] / (2 * one["evals_per_s"]), 3),
+            # Under CPU contention (2 shared cores) each evaluation gets slower with 2 workers; this
+            # variant divides that out, leaving the part of the loss due to orchestration.
+            "scaling_efficiency_sim_normalized": round(
+                two["evals_per_s"]
+                / (2 * one["evals_per_s"])
+                * (two["sim_s"] / two["n"])
+                / (one["sim_s"] / one["n"]),
+                3,
+            ),
+            "overhead_ms_per_trial": round(one["overhead_ms_per_trial"], 3),
+            "overhead_ms_per_trial_at_100k": round(runs["celery_1w_100k"]["overhead_ms_per_trial"], 3),
+            "evals_per_s_local_executor": round(runs["local_1w"]["evals_per_s"], 2),
+            "overhead_ms_per_trial_local_executor": round(runs["local_1w"]["overhead_ms_per_trial"], 3),
+            "sim_ms_per_evaluation": round(one["sim_s"] / one["n"] * 1e3, 3),
+            "runs": {k: {kk: round(vv, 4) for kk, vv in v.items()} for k, v in runs.items()},
+        }
+    )
+    out = ROOT / "benchmarks" / "results"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "throughput.json").write_text(json.dumps(results, indent=2) + "\n")
+    print(f"{'run':<18}{'trials':>8}{'wall s':>9}{'sim s':>9}{'eval/s':>9}{'overhead ms/trial':>19}")
+    for name, r in runs.items():
+        print(
+            f"{name:<18}{r['n']:>8.0f}{r['wall_s']:>9.2f}{r['sim_s']:>9.2f}{r['evals_per_s']:>9.2f}"
+            f"{r['overhead_ms_per_trial']:>19.3f}"
+        )
+    for key in (
+        "evals_per_s_1_worker",
+        "evals_per_s_2_workers",
+        "scaling_efficiency",
+        "scaling_efficiency_sim_normalized",
+        "pure_sim_scaling_efficiency",
+        "overhead_ms_per_trial",
+        "overhead_ms_per_trial_at_100k",
+        "evals_per_s_local_executor",
+        "executor",
+        "broker",
+        "database",
+    ):
+        print(f"{key:<36}{results[key]}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

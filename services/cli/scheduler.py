@@ -1,0 +1,67 @@
+"""``hushtune scheduler``: drive runnable studies from the database (distributed mode).
+
+Several schedulers may run against one PostgreSQL database; each study is
+driven by one at a time (leases). SIGTERM/SIGINT stop it between steps and
+release the lease so another scheduler (or this one restarted) takes over.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+from typing import Any
+
+from services.cli._common import add_db_argument, open_database, settings_for
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "scheduler", help="drive studies from the database (lease, ask, dispatch, tell)"
+    )
+    add_db_argument(p)
+    p.add_argument("--executor", choices=["local", "celery"], help="default: HUSHTUNE_EXECUTOR or local")
+    p.add_argument("--broker", help="Celery broker URL (default: HUSHTUNE_BROKER_URL)")
+    p.add_argument("--workers", type=int, help="local pool size")
+    p.add_argument("--chunk-size", type=int, help="candidates per task")
+    p.add_argument("--name", help="scheduler name recorded on leases and trials")
+    p.add_argument("--until-idle", action="store_true", help="exit when no runnable study is left")
+    p.add_argument("--max-runtime", type=float, metavar="S", help="exit after S seconds (between studies)")
+    p.add_argument("--study", type=int, action="append", help="only this study (repeatable)")
+    p.add_argument("--log-level", default="INFO")
+    p.set_defaults(func=handle)
+
+
+def handle(args: argparse.Namespace) -> int:
+    from services.executors import make_executor
+    from services.studies.engine import Scheduler
+
+    logging.basicConfig(
+        level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s"
+    )
+    settings = settings_for(args, executor=args.executor, broker_url=args.broker, chunk_size=args.chunk_size)
+    store = open_database(settings.database_url)
+    executor = make_executor(settings, workers=args.workers)
+    scheduler = Scheduler(
+        store,
+        executor,
+        name=args.name,
+        lease_ttl_s=settings.lease_ttl_s,
+        batch_deadline_s=settings.batch_deadline_s,
+        max_attempts=settings.max_attempts,
+        poll_interval_s=settings.poll_interval_s,
+        chunk_size=settings.chunk_size,
+    )
+
+    def _stop(signum: int, frame: Any) -> None:
+        scheduler.stop()
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    logging.getLogger(__name__).info("scheduler %s started (executor %s)", scheduler.name, executor.name)
+    try:
+        scheduler.run(study_ids=args.study, until_idle=args.until_idle, max_runtime_s=args.max_runtime)
+    finally:
+        executor.close()
+        store.dispose()
+    return 0

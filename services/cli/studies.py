@@ -1,0 +1,130 @@
+"""``hushtune studies list|show|pause|resume|cancel``: inspect and control studies."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+from services.cli import CliError
+from services.cli._common import add_db_argument, open_database, settings_for
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("studies", help="list, show, pause, resume or cancel studies")
+    sub = parser.add_subparsers(dest="studies_command", metavar="ACTION", required=True)
+    ls = sub.add_parser("list", help="studies, newest first")
+    add_db_argument(ls)
+    ls.add_argument("--status", help="only studies with this status")
+    ls.add_argument("--limit", type=int, default=50)
+    ls.add_argument("--json", action="store_true")
+    ls.set_defaults(func=_list)
+    for action in ("show", "pause", "resume", "cancel"):
+        p = sub.add_parser(action, help=f"{action} a study")
+        p.add_argument("study_id", type=int)
+        add_db_argument(p)
+        p.add_argument("--json", action="store_true")
+        p.set_defaults(func=_show if action == "show" else _control, action=action)
+
+
+def _row(study: Any) -> dict[str, Any]:
+    from services.store.queries import study_progress
+
+    progress = study_progress(study)
+    return {
+        "id": study.id,
+        "name": study.name,
+        "algorithm": study.algorithm,
+        "status": study.status,
+        "stop_reason": study.stop_reason,
+        "evaluations": progress["n_done"],
+        "max_evaluations": study.max_evaluations,
+        "failed": study.n_failed,
+        "active_seconds": round(study.active_seconds, 3),
+        "evals_per_s": round(progress["evals_per_s"], 3),
+        "eta_s": progress["eta_s"],
+        "best_cost": study.best_cost,
+        "lease_owner": study.lease_owner,
+        "created_at": study.created_at.isoformat() if study.created_at else None,
+    }
+
+
+def _list(args: argparse.Namespace) -> int:
+    from services.store.queries import list_studies
+
+    store = open_database(settings_for(args).database_url)
+    try:
+        with store.transaction() as s:
+            rows, total = list_studies(s, status=args.status, limit=args.limit)
+            data = [_row(r) for r in rows]
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    if args.json:
+        print(json.dumps({"data": data, "count": total}, indent=2))
+        return 0
+    print(f"{'id':>5}  {'status':<10}{'algorithm':<10}{'evals':>12}  {'best cost':>12}  name")
+    for r in data:
+        budget = f"{r['evaluations']}/{r['max_evaluations'] or '-'}"
+        best = "-" if r["best_cost"] is None else f"{r['best_cost']:.4g}"
+        print(f"{r['id']:>5}  {r['status']:<10}{r['algorithm']:<10}{budget:>12}  {best:>12}  {r['name']}")
+    return 0
+
+
+def _show(args: argparse.Namespace) -> int:
+    from services.store.models import TERM_NAMES
+    from services.store.queries import best_trial
+    from services.studies.service import StudyNotFound, get_study
+
+    store = open_database(settings_for(args).database_url)
+    with store.transaction() as s:
+        try:
+            study = get_study(s, args.study_id)
+        except StudyNotFound as exc:
+            raise CliError(str(exc)) from None
+        row = _row(study)
+        row["spec"] = study.spec
+        best = best_trial(s, study.id)
+        row["best"] = (
+            None
+            if best is None
+            else {
+                "number": best.number,
+                "cost": best.cost,
+                "gains": best.gains,
+                "terms": {n: getattr(best, n) for n in TERM_NAMES},
+            }
+        )
+    if args.json:
+        print(json.dumps(row, indent=2))
+    else:
+        for key, value in row.items():
+            if key not in ("spec", "best"):
+                print(f"{key:>16}: {value}")
+        if row["best"]:
+            print(f"{'best trial':>16}: #{row['best']['number']} cost {row['best']['cost']:.6g}")
+            print(f"{'best gains':>16}: " + ", ".join(f"{g:.6g}" for g in row["best"]["gains"]))
+    return 0
+
+
+def _control(args: argparse.Namespace) -> int:
+    from services.studies.service import (
+        InvalidTransition,
+        StudyNotFound,
+        cancel_study,
+        pause_study,
+        resume_study,
+    )
+
+    fn = {"pause": pause_study, "resume": resume_study, "cancel": cancel_study}[args.action]
+    store = open_database(settings_for(args).database_url)
+    try:
+        with store.transaction(write=True) as s:
+            study = fn(s, args.study_id)
+            status = study.status
+    except (StudyNotFound, InvalidTransition) as exc:
+        raise CliError(str(exc)) from None
+    if args.json:
+        print(json.dumps({"id": args.study_id, "status": status}))
+    else:
+        print(f"study {args.study_id}: {status}")
+    return 0

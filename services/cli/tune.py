@@ -1,0 +1,282 @@
+"""``hushtune tune``: run one study to its end, embedded by default (SQLite + local pool).
+
+Example::
+
+    hushtune tune --algorithm gwo --mission training_composite --warm-start manual --max-evals 300
+
+The study is created in the database (a new SQLite file is migrated on the
+spot) and driven in this process. Ctrl-C pauses it cleanly (in-flight trials
+are re-run on resume with the same numbers and seeds); running the same
+command again resumes the same study and finishes it. A finished study is not
+re-run: the command prints its result.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from services.cli import CliError
+from services.cli._common import add_db_argument, open_database, settings_for
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("tune", help="run a study to its end (embedded: SQLite + local process pool)")
+    p.add_argument(
+        "--spec", metavar="FILE", help="a StudySpec JSON file (other study options are then ignored)"
+    )
+    p.add_argument("--name", help="study name (default: derived from the options)")
+    p.add_argument(
+        "--algorithm", default="gwo", help="random, ga, pso, gwo, bo, cmaes, sac, td3 (default gwo)"
+    )
+    p.add_argument("--settings", metavar="JSON", help="algorithm settings, e.g. '{\"population\": 20}'")
+    p.add_argument("--mission", default="training_composite", help="mission name or a JSON file of waypoints")
+    p.add_argument(
+        "--warm-start",
+        default="manual",
+        help="manual, manual-damped, companion-gwo, ziegler-nichols, controller:ID, 15 comma-separated gains "
+        "or none",
+    )
+    p.add_argument(
+        "--box", default="bounded", choices=["bounded", "wide"], help="search box (default bounded)"
+    )
+    p.add_argument("--max-evals", type=int, help="evaluation budget")
+    p.add_argument("--max-seconds", type=float, help="active wall-time budget [s], summed across restarts")
+    p.add_argument("--target-cost", type=float, help="stop when the best cost reaches this")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--batch-size", type=int, help="candidates per generation (default: population or 8)")
+    p.add_argument("--turbulence", action="store_true", help="fly through Dryden turbulence")
+    p.add_argument("--seeding", choices=["common", "per_trial"], default="common")
+    add_db_argument(p)
+    p.add_argument("--executor", choices=["local", "celery"], help="default: HUSHTUNE_EXECUTOR or local")
+    p.add_argument("--workers", type=int, help="local pool size (default: one per core)")
+    p.add_argument("--chunk-size", type=int, help="candidates per task")
+    p.add_argument("--json", action="store_true", help="print the result as JSON (no progress bar)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=handle)
+
+
+def build_spec(args: argparse.Namespace) -> Any:
+    """The `StudySpec` the options describe; raises CliError on bad input."""
+    from services.studies.spec import parse_spec
+
+    if args.spec:
+        try:
+            data = json.loads(Path(args.spec).read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise CliError(f"--spec: cannot read {args.spec}: {exc}") from None
+    else:
+        budget: dict[str, Any] = {}
+        if args.max_evals is not None:
+            budget["max_evaluations"] = args.max_evals
+        if args.max_seconds is not None:
+            budget["max_active_seconds"] = args.max_seconds
+        if args.target_cost is not None:
+            budget["target_cost"] = args.target_cost
+        if not budget:
+            budget["max_evaluations"] = 300
+        data = {
+            "name": args.name or _default_name(args),
+            "algorithm": args.algorithm,
+            "settings": _json_arg(args.settings, "--settings") if args.settings else {},
+            "search_box": args.box,
+            "warm_start": _warm_start(args.warm_start),
+            "mission": _mission(args.mission),
+            "turbulence": {"enabled": bool(args.turbulence), "seeding": args.seeding},
+            "budget": budget,
+            "seed": args.seed,
+        }
+        if args.batch_size is not None:
+            data["batch_size"] = args.batch_size
+    try:
+        return parse_spec(data)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+
+
+def _default_name(args: argparse.Namespace) -> str:
+    mission = Path(args.mission).stem if args.mission.endswith(".json") else args.mission
+    return f"{args.algorithm}-{mission}-{args.warm_start.replace(',', '_')[:40]}-seed{args.seed}"
+
+
+def _json_arg(text: str, flag: str) -> Any:
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise CliError(f"{flag}: not valid JSON ({exc})") from None
+
+
+def _warm_start(text: str) -> Any:
+    if text.lower() in ("none", "null", ""):
+        return None
+    if text.startswith("controller:"):
+        ref = text.split(":", 1)[1]
+        return {"controller": int(ref) if ref.isdigit() else ref}
+    if "," in text:
+        try:
+            return [float(v) for v in text.split(",")]
+        except ValueError:
+            raise CliError("--warm-start: gains must be 15 comma-separated numbers") from None
+    return text
+
+
+def _mission(text: str) -> Any:
+    if text.endswith(".json"):
+        try:
+            data = json.loads(Path(text).read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise CliError(f"--mission: cannot read {text}: {exc}") from None
+        return data.get("waypoints", data) if isinstance(data, dict) else data
+    return text
+
+
+class _Bar:
+    """A one-line progress display: evaluations, evaluations/s, best cost, ETA (tqdm on stderr)."""
+
+    def __init__(self, total: int | None, enabled: bool) -> None:
+        self.enabled = enabled
+        self.bar: Any = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, unit="eval", dynamic_ncols=True, file=sys.stderr, smoothing=0.1)
+
+    def update(self, progress: Any) -> None:
+        if self.bar is None:
+            return
+        self.bar.n = progress.n_done
+        best = "-" if progress.best_cost is None else f"{progress.best_cost:.4g}"
+        self.bar.set_postfix_str(f"best={best} {progress.evals_per_s:.1f} eval/s failed={progress.n_failed}")
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def handle(args: argparse.Namespace) -> int:
+    from services.executors import make_executor
+    from services.store import StoreError
+    from services.store.models import Study
+    from services.studies.engine import Scheduler
+    from services.studies.service import create_study, find_resumable, resume_study
+
+    spec = build_spec(args)
+    settings = settings_for(args, executor=args.executor, chunk_size=args.chunk_size)
+    store = open_database(settings.database_url, create_if_blank=True)
+    try:
+        with store.transaction(write=True) as s:
+            study = find_resumable(s, spec)
+            resumed = study is not None
+            if study is None:
+                study = create_study(s, spec)
+            elif study.status == "paused":
+                resume_study(s, study.id)
+            study_id, status = study.id, study.status
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    except StoreError as exc:
+        raise CliError(str(exc)) from None
+    if status in ("completed", "failed", "cancelled"):
+        _report(store, study_id, args, note=f"study {study_id} already {status}")
+        return 0 if status == "completed" else 1
+    if resumed and not args.json:
+        print(f"resuming study {study_id} ({spec.name})", file=sys.stderr)
+    executor = make_executor(settings, workers=args.workers)
+    bar = _Bar(spec.budget.max_evaluations, enabled=not (args.json or args.no_progress))
+    scheduler = Scheduler(
+        store,
+        executor,
+        lease_ttl_s=min(settings.lease_ttl_s, 10.0),
+        batch_deadline_s=settings.batch_deadline_s,
+        max_attempts=settings.max_attempts,
+        chunk_size=settings.chunk_size,
+        on_progress=bar.update,
+        pause_on_stop=True,
+    )
+    interrupted = {"n": 0}
+
+    def _on_sigint(signum: int, frame: Any) -> None:
+        interrupted["n"] += 1
+        if interrupted["n"] > 1:
+            raise KeyboardInterrupt
+        scheduler.stop()
+
+    previous = signal.signal(signal.SIGINT, _on_sigint)
+    waited = False
+    try:
+        while True:
+            outcome = scheduler.drive(study_id)
+            if outcome != "not_acquired" or scheduler.stop_event.is_set():
+                break
+            with store.transaction() as s:
+                current = s.get(Study, study_id)
+                if current is None or current.status not in ("queued", "running"):
+                    outcome = current.status if current is not None else "failed"
+                    break  # another process finished (or paused) it meanwhile
+            if not waited and not args.json:
+                print("waiting for the previous run's lease to expire...", file=sys.stderr)
+                waited = True
+            time.sleep(1.0)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        bar.close()
+        executor.close()
+    if outcome in ("stopped", "paused") or (outcome == "not_acquired" and scheduler.stop_event.is_set()):
+        print(f"study {study_id} paused; run the same command again to resume", file=sys.stderr)
+        return 130
+    _report(store, study_id, args)
+    return 0 if outcome == "completed" else 1
+
+
+def _report(store: Any, study_id: int, args: argparse.Namespace, note: str | None = None) -> None:
+    from services.store.models import TERM_NAMES, Study
+    from services.store.queries import best_trial, study_progress, warm_start_trial
+
+    with store.transaction() as s:
+        study = s.get(Study, study_id)
+        assert study is not None
+        best = best_trial(s, study_id)
+        base = warm_start_trial(s, study)
+        progress = study_progress(study)
+        result = {
+            "study_id": study.id,
+            "name": study.name,
+            "algorithm": study.algorithm,
+            "status": study.status,
+            "stop_reason": study.stop_reason,
+            "evaluations": progress["n_done"],
+            "failed": progress["n_failed"],
+            "active_seconds": round(study.active_seconds, 3),
+            "evals_per_s": round(progress["evals_per_s"], 3),
+            "best_cost": None if best is None else best.cost,
+            "best_trial": None if best is None else best.number,
+            "best_gains": None if best is None else best.gains,
+            "best_terms": None if best is None else {n: getattr(best, n) for n in TERM_NAMES},
+            "baseline_cost": None if base is None else base.cost,
+            "baseline_terms": None if base is None else {n: getattr(base, n) for n in TERM_NAMES},
+            "best_controller_id": study.best_controller_id,
+        }
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return
+    if note:
+        print(note)
+    print(
+        f"study {result['study_id']} {result['name']!r}: {result['status']} ({result['stop_reason']}), "
+        f"{result['evaluations']} evaluations ({result['failed']} failed) in {result['active_seconds']:.1f} s"
+    )
+    if best is None:
+        return
+    print(f"{'term':<22}{'baseline':>14}{'best':>14}")
+    rows = [("cost", result["baseline_cost"], result["best_cost"])]
+    rows += [(n, (result["baseline_terms"] or {}).get(n), result["best_terms"][n]) for n in TERM_NAMES]
+    for name, b, v in rows:
+        bs = "-" if b is None else f"{b:.4f}"
+        vs = "-" if v is None else f"{v:.4f}"
+        print(f"{name:<22}{bs:>14}{vs:>14}")
+    print("best gains: " + ", ".join(f"{g:.6g}" for g in result["best_gains"]))

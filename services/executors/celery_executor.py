@@ -1,0 +1,147 @@
+"""The Celery executor: chunks go to ``worker.tasks.evaluate_batch`` over Redis.
+
+Nothing here needs the workers to know the database: a task carries the
+scenario as JSON, the gains and the seeds, and returns evaluations as JSON.
+Broker or backend hiccups (a Redis restart) are not errors here: a chunk that
+cannot be sent or whose result vanished is simply never reported, and the
+scheduler re-dispatches it when its deadline passes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import time
+import uuid
+from collections.abc import Sequence
+from typing import Any
+
+from services.executors.base import Executor, Item, Outcome
+
+log = logging.getLogger(__name__)
+
+
+class CeleryExecutor(Executor):
+    """Send chunks to the Celery worker fleet and collect their results.
+
+    Args:
+        broker_url: Redis URL of the broker.
+        backend_url: result backend (default: the broker).
+        chunk_size: candidates per task.
+        poll_step_s: sleep between result checks while waiting.
+    """
+
+    name = "celery"
+
+    def __init__(
+        self, broker_url: str, backend_url: str | None = None, chunk_size: int = 4, poll_step_s: float = 0.02
+    ) -> None:
+        super().__init__(chunk_size)
+        from worker.app import QUEUE, TASK_NAME, make_app
+
+        self.app = make_app(broker_url, backend_url)
+        self.app.conf.task_publish_retry_policy = {
+            "max_retries": 2,
+            "interval_start": 0.2,
+            "interval_step": 0.5,
+        }
+        self._task_name = TASK_NAME
+        self._queue = QUEUE
+        self._pending: dict[str, tuple[Any, list[int]]] = {}
+        self.poll_step_s = poll_step_s
+
+    def submit(
+        self, scenario: dict[str, Any], items: Sequence[Item], chunk_size: int | None = None
+    ) -> dict[int, str]:
+        assigned: dict[int, str] = {}
+        for chunk in self.chunks(items, chunk_size):
+            task_id = uuid.uuid4().hex
+            ids = [tid for tid, _, _ in chunk]
+            try:
+                result = self.app.send_task(
+                    self._task_name,
+                    args=[scenario, [g for _, g, _ in chunk], [s for _, _, s in chunk]],
+                    task_id=task_id,
+                    queue=self._queue,
+                    retry=True,
+                )
+            except Exception as exc:  # broker down: the deadline will re-dispatch
+                log.warning("could not publish task %s: %s", task_id, exc)
+                result = self.app.AsyncResult(task_id)
+            self._pending[task_id] = (result, ids)
+            assigned.update(dict.fromkeys(ids, task_id))
+        return assigned
+
+    def poll(self, timeout: float) -> list[Outcome]:
+        end = time.monotonic() + max(timeout, 0.0)
+        while True:
+            out = self._collect()
+            if out or not self._pending or time.monotonic() >= end:
+                return out
+            time.sleep(min(self.poll_step_s, max(end - time.monotonic(), 0.0)))
+
+    def _metas(self) -> dict[str, dict[str, Any]]:
+        """Result metadata of every pending task, in one round trip (MGET) when the backend allows."""
+        backend = self.app.backend
+        ids = list(self._pending)
+        try:
+            values = backend.mget([backend.get_key_for_task(t) for t in ids])
+        except NotImplementedError:
+            return {t: backend.get_task_meta(t) for t in ids}
+        return {t: backend.decode_result(v) for t, v in zip(ids, values, strict=True) if v}
+
+    def _collect(self) -> list[Outcome]:
+        out: list[Outcome] = []
+        if not self._pending:
+            return out
+        try:
+            metas = self._metas()
+        except Exception as exc:  # backend unreachable (Redis restarting): try again later
+            log.debug("results unavailable: %s", exc)
+            return out
+        for task_id, meta in metas.items():
+            result, ids = self._pending[task_id]
+            state = meta.get("status")
+            if state == "SUCCESS":
+                evals = meta.get("result")
+                worker = meta.get("worker")
+                del self._pending[task_id]
+                if not isinstance(evals, list) or len(evals) != len(ids):
+                    out.extend(Outcome(t, task_id, error="malformed worker result") for t in ids)
+                else:
+                    out.extend(
+                        Outcome(t, task_id, evaluation=e, worker=worker)
+                        for t, e in zip(ids, evals, strict=True)
+                    )
+                self._forget_result(result)
+            elif state in ("FAILURE", "REVOKED", "REJECTED"):
+                del self._pending[task_id]
+                err = meta.get("result")
+                if isinstance(err, dict):
+                    msg = f"{err.get('exc_type', 'Error')}: {err.get('exc_message', '')}"
+                else:
+                    msg = str(err)
+                out.extend(Outcome(t, task_id, error=msg, worker=meta.get("worker")) for t in ids)
+                self._forget_result(result)
+        return out
+
+    @staticmethod
+    def _forget_result(result: Any) -> None:
+        with contextlib.suppress(Exception):
+            result.forget()
+
+    def forget(self, task_ids: Sequence[str] | None = None) -> None:
+        keys = list(self._pending) if task_ids is None else [t for t in task_ids if t in self._pending]
+        for key in keys:
+            result, _ = self._pending.pop(key)
+            # Not revoked: a superseded batch that still finishes is harmless (finished is final).
+            del result
+
+    @property
+    def outstanding(self) -> int:
+        return len(self._pending)
+
+    def close(self) -> None:
+        self._pending.clear()
+        with contextlib.suppress(Exception):
+            self.app.close()

@@ -1,0 +1,141 @@
+"""The local executor: a process pool on this machine (the embedded default).
+
+Processes are spawned (not forked), so a worker never inherits the parent's
+database connections or thread state, and each pins numba/BLAS to one thread
+before importing the simulator: parallelism is one process per core.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import socket
+import uuid
+from collections.abc import Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any
+
+from services.executors.base import Executor, Item, Outcome
+
+
+def _init_worker() -> None:
+    from worker.evaluate import pin_threads
+
+    pin_threads(1)
+    import sim.engine  # noqa: F401 - load (and JIT-cache) the simulator once per process
+
+
+def _warm() -> None:
+    """Fly one short hover so the rotor table and compiled kernels are loaded before real work."""
+    import numpy as np
+
+    from sim.engine import evaluate
+    from sim.gains import named_gains
+    from sim.missions import Mission
+    from sim.params import Scenario
+
+    scen = Scenario.default().replace(mission=Mission.from_waypoints([{"x": 0.0, "y": 0.0, "z": 2.0}]))
+    evaluate(named_gains("manual")[None, :], scen, np.zeros(1, dtype=np.int64))
+
+
+def _run_chunk(
+    scenario: dict[str, Any], gains: list[list[float]], seeds: list[int]
+) -> tuple[str, list[dict]]:
+    from worker.evaluate import evaluate_payload
+
+    return f"local@{socket.gethostname()}:{os.getpid()}", evaluate_payload(scenario, gains, seeds)
+
+
+class LocalExecutor(Executor):
+    """Evaluate chunks in a pool of ``workers`` spawned processes (default: one per core).
+
+    Args:
+        workers: pool size; 0 or None means ``os.cpu_count()``.
+        chunk_size: candidates per task.
+        eager: start (and warm) the processes at once instead of on the first submit.
+    """
+
+    name = "local"
+
+    def __init__(self, workers: int | None = None, chunk_size: int = 4, *, eager: bool = True) -> None:
+        super().__init__(chunk_size)
+        self.workers = workers or os.cpu_count() or 1
+        self._pool: ProcessPoolExecutor | None = None
+        self._futures: dict[Future[Any], tuple[str, list[int]]] = {}
+        if eager:
+            # Start the processes now: they load the simulator while the caller is still
+            # importing optimizers and opening the database.
+            self._ensure_pool()
+
+    def _ensure_pool(self) -> ProcessPoolExecutor:
+        if self._pool is None:
+            ctx = multiprocessing.get_context("spawn")
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_init_worker)
+            for _ in range(self.workers):
+                self._pool.submit(_warm)  # not tracked: its outcome is never reported
+        return self._pool
+
+    def submit(
+        self, scenario: dict[str, Any], items: Sequence[Item], chunk_size: int | None = None
+    ) -> dict[int, str]:
+        pool = self._ensure_pool()
+        assigned: dict[int, str] = {}
+        for chunk in self.chunks(items, chunk_size):
+            task_id = uuid.uuid4().hex
+            ids = [tid for tid, _, _ in chunk]
+            args = (scenario, [g for _, g, _ in chunk], [s for _, _, s in chunk])
+            try:
+                fut = pool.submit(_run_chunk, *args)
+            except BrokenProcessPool:  # a pool process died since the last poll: start afresh
+                self._discard_pool()
+                pool = self._ensure_pool()
+                fut = pool.submit(_run_chunk, *args)
+            self._futures[fut] = (task_id, ids)
+            assigned.update(dict.fromkeys(ids, task_id))
+        return assigned
+
+    def poll(self, timeout: float) -> list[Outcome]:
+        if not self._futures:
+            return []
+        done, _ = wait(list(self._futures), timeout=timeout, return_when=FIRST_COMPLETED)
+        out: list[Outcome] = []
+        broken = False
+        for fut in done:
+            task_id, ids = self._futures.pop(fut)
+            exc = fut.exception()
+            if exc is None:
+                worker, evals = fut.result()
+                out.extend(
+                    Outcome(t, task_id, evaluation=e, worker=worker) for t, e in zip(ids, evals, strict=True)
+                )
+            else:
+                broken = broken or isinstance(exc, BrokenProcessPool)
+                msg = f"{type(exc).__name__}: {exc}"
+                out.extend(Outcome(t, task_id, error=msg) for t in ids)
+        if broken:
+            # A pool process died (killed or crashed): every other future fails too; start afresh.
+            self._discard_pool()
+        return out
+
+    def _discard_pool(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
+
+    def forget(self, task_ids: Sequence[str] | None = None) -> None:
+        keep = None if task_ids is None else set(task_ids)
+        for fut, (task_id, _) in list(self._futures.items()):
+            if keep is None or task_id in keep:
+                fut.cancel()
+                del self._futures[fut]
+
+    @property
+    def outstanding(self) -> int:
+        return len(self._futures)
+
+    def close(self) -> None:
+        self.forget()
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None

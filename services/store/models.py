@@ -1,0 +1,332 @@
+"""SQLAlchemy 2 tables of the study database (architecture document, "Database").
+
+Contract:
+- Alembic owns the schema (``migrations/``); these models and the migrations
+  must agree (checked by ``tests/store/test_migrations.py`` on SQLite and
+  PostgreSQL). Add a column here, then a migration.
+- Every cost term of Eq. 17 is its own float column on ``trials`` and
+  ``controller_evaluations``, named exactly as ``sim.cost.TERM_NAMES``
+  (hard-coded in ``TERM_NAMES`` below, because the store must not import the
+  simulator; a test checks that the two agree). The columns hold the WEIGHTED
+  contribution; unweighted values live in the JSON ``raw_terms``.
+- A trial is identified by ``(study_id, number)``; a finished trial
+  (``complete`` or ``failed``) is final and is never overwritten.
+- Timestamps are stored as UTC and read back as timezone-aware UTC.
+- Float columns never hold NaN or infinity (costs are finite by contract).
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+from typing import Any
+
+from sqlalchemy import (
+    JSON,
+    BigInteger,
+    Boolean,
+    DateTime,
+    Double,
+    ForeignKey,
+    Index,
+    Integer,
+    MetaData,
+    String,
+    Text,
+    TypeDecorator,
+    UniqueConstraint,
+)
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+
+TERM_NAMES: tuple[str, ...] = (
+    "mission_time",
+    "final_distance",
+    "attitude_oscillation",
+    "thrust_oscillation",
+    "completion",
+    "overshoot",
+    "power",
+    "noise",
+    "no_movement",
+)
+"""The cost terms of Eq. 17, in the order of ``sim.cost.TERM_NAMES``."""
+
+METRIC_NAMES: tuple[str, ...] = (
+    "mission_time_s",
+    "waypoints_reached",
+    "n_waypoints",
+    "final_distance_m",
+    "mean_power_w",
+    "peak_power_w",
+    "mean_swl_db",
+    "peak_swl_db",
+    "vinf_clamped_steps",
+)
+"""Summary metrics of ``sim.engine.Evaluation.metrics`` stored as columns."""
+
+STUDY_STATUSES: tuple[str, ...] = ("queued", "running", "paused", "completed", "failed", "cancelled")
+RUNNABLE_STATUSES: tuple[str, ...] = ("queued", "running")
+FINAL_STUDY_STATUSES: tuple[str, ...] = ("completed", "failed", "cancelled")
+TRIAL_STATUSES: tuple[str, ...] = ("pending", "running", "complete", "failed")
+FINAL_TRIAL_STATUSES: tuple[str, ...] = ("complete", "failed")
+
+# Stable constraint names so Alembic (and SQLite batch mode) can refer to them.
+NAMING_CONVENTION = {
+    "ix": "ix_%(column_0_label)s",
+    "uq": "uq_%(table_name)s_%(column_0_name)s",
+    "ck": "ck_%(table_name)s_%(constraint_name)s",
+    "fk": "fk_%(table_name)s_%(column_0_name)s_%(referred_table_name)s",
+    "pk": "pk_%(table_name)s",
+}
+
+# SQLite only auto-increments INTEGER PRIMARY KEY; PostgreSQL gets BIGINT.
+BigId = BigInteger().with_variant(Integer, "sqlite")
+
+
+class UTCDateTime(TypeDecorator[dt.datetime]):
+    """A datetime stored as naive UTC and returned timezone-aware (SQLite keeps no zone)."""
+
+    impl = DateTime
+    cache_ok = True
+
+    def process_bind_param(self, value: dt.datetime | None, dialect: Any) -> dt.datetime | None:
+        if value is None:
+            return None
+        if value.tzinfo is None:
+            raise ValueError("UTCDateTime: naive datetimes are ambiguous; pass an aware datetime")
+        return value.astimezone(dt.UTC).replace(tzinfo=None)
+
+    def process_result_value(self, value: dt.datetime | None, dialect: Any) -> dt.datetime | None:
+        if value is None:
+            return None
+        return value.replace(tzinfo=dt.UTC) if value.tzinfo is None else value.astimezone(dt.UTC)
+
+
+def utcnow() -> dt.datetime:
+    """The current time, timezone-aware UTC."""
+    return dt.datetime.now(dt.UTC)
+
+
+class Base(DeclarativeBase):
+    """Declarative base with the naming convention shared with the migrations."""
+
+    metadata = MetaData(naming_convention=NAMING_CONVENTION)
+
+
+class ApiKey(Base):
+    """An API key. Only its SHA-256 hash is stored; ``prefix`` identifies it in listings."""
+
+    __tablename__ = "api_keys"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(100))
+    prefix: Mapped[str] = mapped_column(String(16), index=True)
+    key_hash: Mapped[str] = mapped_column(String(128), unique=True)
+    scopes: Mapped[list[str]] = mapped_column(JSON, default=list)
+    created_at: Mapped[dt.datetime] = mapped_column(UTCDateTime, default=utcnow)
+    last_used_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime)
+    revoked_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime)
+
+
+class Mission(Base):
+    """A named waypoint mission (the two paper missions are preloaded)."""
+
+    __tablename__ = "missions"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(100), unique=True)
+    description: Mapped[str] = mapped_column(Text, default="")
+    waypoints: Mapped[list[dict[str, Any]]] = mapped_column(JSON)
+    builtin: Mapped[bool] = mapped_column(Boolean, default=False)
+    owner_key_id: Mapped[int | None] = mapped_column(ForeignKey("api_keys.id", ondelete="SET NULL"))
+    created_at: Mapped[dt.datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class Campaign(Base):
+    """A set of studies submitted and scheduled together (e.g. paper test cases x algorithms)."""
+
+    __tablename__ = "campaigns"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(200))
+    description: Mapped[str] = mapped_column(Text, default="")
+    spec: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
+    owner_key_id: Mapped[int | None] = mapped_column(ForeignKey("api_keys.id", ondelete="SET NULL"))
+    created_at: Mapped[dt.datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class Study(Base):
+    """One optimization study: spec, status, budget used, lease, optimizer state, best trial.
+
+    ``lease_owner``/``lease_expires_at`` implement the scheduler lease: a
+    scheduler drives a study only while it holds an unexpired lease, and every
+    write of the scheduler is fenced on ``lease_owner`` (services.studies.engine).
+    """
+
+    __tablename__ = "studies"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(200))
+    algorithm: Mapped[str] = mapped_column(String(32))
+    spec: Mapped[dict[str, Any]] = mapped_column(JSON)
+    scenario: Mapped[dict[str, Any]] = mapped_column(JSON)
+    scenario_key: Mapped[str] = mapped_column(String(64))
+    seed: Mapped[int] = mapped_column(BigInteger)
+    batch_size: Mapped[int] = mapped_column(Integer)
+    status: Mapped[str] = mapped_column(String(16), default="queued")
+    stop_reason: Mapped[str | None] = mapped_column(String(64))
+    error: Mapped[str | None] = mapped_column(Text)
+    owner_key_id: Mapped[int | None] = mapped_column(ForeignKey("api_keys.id", ondelete="SET NULL"))
+    campaign_id: Mapped[int | None] = mapped_column(ForeignKey("campaigns.id", ondelete="SET NULL"))
+    # Budget (limits) and usage.
+    max_evaluations: Mapped[int | None] = mapped_column(Integer)
+    max_active_seconds: Mapped[float | None] = mapped_column(Double)
+    target_cost: Mapped[float | None] = mapped_column(Double)
+    n_complete: Mapped[int] = mapped_column(Integer, default=0)
+    n_failed: Mapped[int] = mapped_column(Integer, default=0)
+    next_number: Mapped[int] = mapped_column(Integer, default=0)
+    generation: Mapped[int] = mapped_column(Integer, default=0)
+    # Generations whose results have been told to the optimizer; trials of later
+    # generations are the outstanding batch (asked, committed, not yet told).
+    told_generation: Mapped[int] = mapped_column(Integer, default=0)
+    active_seconds: Mapped[float] = mapped_column(Double, default=0.0)
+    sim_seconds: Mapped[float] = mapped_column(Double, default=0.0)
+    # Optimizer state after the last committed ask or tell (JSON, see services.optimizers).
+    optimizer_state: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    # Scheduler lease.
+    lease_owner: Mapped[str | None] = mapped_column(String(128))
+    lease_expires_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime)
+    heartbeat_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime)
+    # Best so far (denormalized so study pages never scan trials).
+    best_trial_id: Mapped[int | None] = mapped_column(BigId)
+    best_cost: Mapped[float | None] = mapped_column(Double)
+    best_controller_id: Mapped[int | None] = mapped_column(Integer)
+    warm_start_gains: Mapped[list[float] | None] = mapped_column(JSON)
+    created_at: Mapped[dt.datetime] = mapped_column(UTCDateTime, default=utcnow)
+    started_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime)
+    updated_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime, default=utcnow, onupdate=utcnow)
+    finished_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime)
+
+    __table_args__ = (
+        Index("ix_studies_status", "status"),
+        Index("ix_studies_campaign_id", "campaign_id"),
+        Index("ix_studies_owner_key_id", "owner_key_id"),
+        Index("ix_studies_created_at", "created_at"),
+    )
+
+    @property
+    def n_done(self) -> int:
+        """Trials finished (complete + failed): the evaluations charged to the budget."""
+        return self.n_complete + self.n_failed
+
+
+class _EvaluationColumns:
+    """Columns shared by trials and controller evaluations: cost, every term, metrics."""
+
+    cost: Mapped[float | None] = mapped_column(Double)
+    mission_time: Mapped[float | None] = mapped_column(Double)
+    final_distance: Mapped[float | None] = mapped_column(Double)
+    attitude_oscillation: Mapped[float | None] = mapped_column(Double)
+    thrust_oscillation: Mapped[float | None] = mapped_column(Double)
+    completion: Mapped[float | None] = mapped_column(Double)
+    overshoot: Mapped[float | None] = mapped_column(Double)
+    power: Mapped[float | None] = mapped_column(Double)
+    noise: Mapped[float | None] = mapped_column(Double)
+    no_movement: Mapped[float | None] = mapped_column(Double)
+    raw_terms: Mapped[dict[str, float] | None] = mapped_column(JSON)
+    mission_time_s: Mapped[float | None] = mapped_column(Double)
+    waypoints_reached: Mapped[int | None] = mapped_column(Integer)
+    n_waypoints: Mapped[int | None] = mapped_column(Integer)
+    final_distance_m: Mapped[float | None] = mapped_column(Double)
+    mean_power_w: Mapped[float | None] = mapped_column(Double)
+    peak_power_w: Mapped[float | None] = mapped_column(Double)
+    mean_swl_db: Mapped[float | None] = mapped_column(Double)
+    peak_swl_db: Mapped[float | None] = mapped_column(Double)
+    vinf_clamped_steps: Mapped[int | None] = mapped_column(Integer)
+    abort_reason: Mapped[str | None] = mapped_column(String(64))
+    eval_wall_time_s: Mapped[float | None] = mapped_column(Double)
+
+
+class Trial(_EvaluationColumns, Base):
+    """One candidate gain vector of a study and its outcome.
+
+    Status goes ``pending`` (written with the optimizer state that asked it)
+    -> ``running`` (dispatched; ``attempts`` counts dispatches, ``failures``
+    those that raised or missed ``deadline_at``) -> ``complete`` or ``failed`` (final, with ``error``).
+    A re-dispatched trial keeps its ``number`` and ``seed``.
+    """
+
+    __tablename__ = "trials"
+
+    id: Mapped[int] = mapped_column(BigId, primary_key=True)
+    study_id: Mapped[int] = mapped_column(ForeignKey("studies.id", ondelete="CASCADE"))
+    number: Mapped[int] = mapped_column(Integer)
+    generation: Mapped[int] = mapped_column(Integer)
+    gains: Mapped[list[float]] = mapped_column(JSON)
+    seed: Mapped[int] = mapped_column(BigInteger)
+    status: Mapped[str] = mapped_column(String(16), default="pending")
+    attempts: Mapped[int] = mapped_column(Integer, default=0)
+    # Dispatches that ended in an error or a missed deadline; at max_attempts the trial fails.
+    failures: Mapped[int] = mapped_column(Integer, default=0)
+    error: Mapped[str | None] = mapped_column(Text)
+    worker: Mapped[str | None] = mapped_column(String(200))
+    scheduler: Mapped[str | None] = mapped_column(String(128))
+    task_id: Mapped[str | None] = mapped_column(String(64))
+    created_at: Mapped[dt.datetime] = mapped_column(UTCDateTime, default=utcnow)
+    dispatched_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime)
+    deadline_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime)
+    completed_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime)
+    # Active study seconds (summed across restarts) when the trial finished: convergence vs wall time.
+    elapsed_s: Mapped[float | None] = mapped_column(Double)
+
+    __table_args__ = (
+        UniqueConstraint("study_id", "number", name="uq_trials_study_id_number"),
+        Index("ix_trials_study_id_status", "study_id", "status"),
+        Index("ix_trials_study_id_cost", "study_id", "cost"),
+        # The scheduler's "asked but not told" query: the current generation only.
+        Index("ix_trials_study_id_generation", "study_id", "generation"),
+    )
+
+
+class Controller(Base):
+    """A named gain set: manual baseline, automated Ziegler-Nichols, best of a study, or a user's."""
+
+    __tablename__ = "controllers"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(200), unique=True)
+    description: Mapped[str] = mapped_column(Text, default="")
+    source: Mapped[str] = mapped_column(String(32))  # manual | ziegler-nichols | study | user
+    gains: Mapped[list[float]] = mapped_column(JSON)
+    study_id: Mapped[int | None] = mapped_column(ForeignKey("studies.id", ondelete="SET NULL"))
+    trial_id: Mapped[int | None] = mapped_column(BigId)
+    cost: Mapped[float | None] = mapped_column(Double)
+    owner_key_id: Mapped[int | None] = mapped_column(ForeignKey("api_keys.id", ondelete="SET NULL"))
+    created_at: Mapped[dt.datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+    __table_args__ = (Index("ix_controllers_study_id", "study_id"),)
+
+
+class ControllerEvaluation(_EvaluationColumns, Base):
+    """A controller flown on a scenario: every cost term and the paper's indicators (Tables 6-7)."""
+
+    __tablename__ = "controller_evaluations"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    controller_id: Mapped[int] = mapped_column(ForeignKey("controllers.id", ondelete="CASCADE"))
+    scenario: Mapped[dict[str, Any]] = mapped_column(JSON)
+    scenario_key: Mapped[str] = mapped_column(String(64))
+    seed: Mapped[int] = mapped_column(BigInteger, default=0)
+    status: Mapped[str] = mapped_column(String(16), default="queued")  # queued|running|complete|failed
+    indicators: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    error: Mapped[str | None] = mapped_column(Text)
+    owner_key_id: Mapped[int | None] = mapped_column(ForeignKey("api_keys.id", ondelete="SET NULL"))
+    created_at: Mapped[dt.datetime] = mapped_column(UTCDateTime, default=utcnow)
+    completed_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime)
+
+    __table_args__ = (
+        Index("ix_controller_evaluations_controller_id", "controller_id"),
+        Index("ix_controller_evaluations_status", "status"),
+    )
+
+
+ALL_TABLES: tuple[str, ...] = tuple(Base.metadata.tables)

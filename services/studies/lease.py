@@ -1,0 +1,103 @@
+"""Scheduler leases on studies: acquire by compare-and-set, renew (heartbeat), fence, release.
+
+Contract:
+- A scheduler drives a study only while ``studies.lease_owner`` is its name.
+  ``acquire`` sets it in one conditional UPDATE that succeeds only if the lease
+  is free, expired, or already ours, so two schedulers can never both win.
+- ``fence`` renews the lease and must be the first statement of every write
+  transaction of the driver: if another scheduler took the study over, it
+  matches no row, raises ``LeaseLost``, and the whole transaction rolls back.
+  On PostgreSQL the UPDATE also row-locks the study until commit, so a
+  takeover waits for our transaction to end.
+- Times are the schedulers' UTC clocks; leases are tens of seconds, far above
+  any sane clock skew.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+
+from sqlalchemy import or_, select, update
+from sqlalchemy.orm import Session
+
+from services.store.models import RUNNABLE_STATUSES, Study, utcnow
+
+
+class LeaseLost(Exception):
+    """Another scheduler holds the study now; stop driving it."""
+
+
+def runnable_study_ids(session: Session, limit: int = 20, only: list[int] | None = None) -> list[int]:
+    """Studies waiting for a scheduler: runnable and with a free or expired lease, oldest first."""
+    now = utcnow()
+    stmt = (
+        select(Study.id)
+        .where(Study.status.in_(RUNNABLE_STATUSES))
+        .where(or_(Study.lease_owner.is_(None), Study.lease_expires_at < now))
+        .order_by(Study.created_at, Study.id)
+        .limit(limit)
+    )
+    if only is not None:
+        stmt = stmt.where(Study.id.in_(only))
+    return list(session.scalars(stmt))
+
+
+def has_runnable(session: Session, only: list[int] | None = None) -> bool:
+    """Whether any study is queued or running, whoever holds its lease."""
+    stmt = select(Study.id).where(Study.status.in_(RUNNABLE_STATUSES)).limit(1)
+    if only is not None:
+        stmt = stmt.where(Study.id.in_(only))
+    return session.scalar(stmt) is not None
+
+
+def acquire(session: Session, study_id: int, owner: str, ttl_s: float) -> bool:
+    """Take the lease on a runnable study; True if this scheduler now holds it."""
+    now = utcnow()
+    result = session.execute(
+        update(Study)
+        .where(Study.id == study_id)
+        .where(Study.status.in_(RUNNABLE_STATUSES))
+        .where(or_(Study.lease_owner.is_(None), Study.lease_owner == owner, Study.lease_expires_at < now))
+        .values(
+            lease_owner=owner,
+            lease_expires_at=now + dt.timedelta(seconds=ttl_s),
+            heartbeat_at=now,
+            status="running",
+        )
+        .execution_options(synchronize_session=False)
+    )
+    return result.rowcount == 1
+
+
+def fence(session: Session, study_id: int, owner: str, ttl_s: float, active_delta_s: float = 0.0) -> Study:
+    """Renew our lease (and add active time) or raise ``LeaseLost``; return the locked study row.
+
+    Raises:
+        LeaseLost: the study's lease belongs to another scheduler (or to none).
+    """
+    now = utcnow()
+    result = session.execute(
+        update(Study)
+        .where(Study.id == study_id, Study.lease_owner == owner)
+        .values(
+            lease_expires_at=now + dt.timedelta(seconds=ttl_s),
+            heartbeat_at=now,
+            active_seconds=Study.active_seconds + max(active_delta_s, 0.0),
+        )
+        .execution_options(synchronize_session=False)
+    )
+    if result.rowcount != 1:
+        raise LeaseLost(f"study {study_id}: lease is no longer held by {owner}")
+    study = session.get(Study, study_id, populate_existing=True)
+    assert study is not None
+    return study
+
+
+def release(session: Session, study_id: int, owner: str) -> None:
+    """Give the lease up (no-op if it is not ours)."""
+    session.execute(
+        update(Study)
+        .where(Study.id == study_id, Study.lease_owner == owner)
+        .values(lease_owner=None, lease_expires_at=None)
+        .execution_options(synchronize_session=False)
+    )

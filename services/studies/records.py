@@ -1,0 +1,116 @@
+"""Writing outcomes into trials, idempotently, and the best controller of a study.
+
+Contract (the optuna ``skip_if_finished`` habit): a trial that is already
+``complete`` or ``failed`` is final; writing it again is a no-op that returns
+False, so a late or duplicated result is never overwritten or double-counted.
+The budget counters on the study move in the same transaction as the trial.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from services.store.models import (
+    FINAL_TRIAL_STATUSES,
+    METRIC_NAMES,
+    TERM_NAMES,
+    Controller,
+    Study,
+    Trial,
+    utcnow,
+)
+
+
+def evaluation_columns(evaluation: dict[str, Any]) -> dict[str, Any]:
+    """Map ``Evaluation.to_dict()`` to the shared evaluation columns (terms, metrics, timing)."""
+    terms = evaluation.get("terms", {})
+    metrics = evaluation.get("metrics", {})
+    cols: dict[str, Any] = {name: _float(terms.get(name)) for name in TERM_NAMES}
+    for name in METRIC_NAMES:
+        value = metrics.get(name)
+        cols[name] = (
+            int(value)
+            if name in ("waypoints_reached", "n_waypoints", "vinf_clamped_steps") and value is not None
+            else _float(value)
+        )
+    cols["cost"] = _float(evaluation["cost"])
+    cols["raw_terms"] = evaluation.get("raw")
+    cols["abort_reason"] = evaluation.get("abort_reason")
+    cols["eval_wall_time_s"] = _float(evaluation.get("wall_time_s"))
+    return cols
+
+
+def _float(value: Any) -> float | None:
+    return None if value is None else float(value)
+
+
+def complete_trial(
+    session: Session, study: Study, trial: Trial, evaluation: dict[str, Any], worker: str | None
+) -> bool:
+    """Record a successful evaluation; False (and nothing written) if the trial is already final."""
+    if trial.status in FINAL_TRIAL_STATUSES:
+        return False
+    for key, value in evaluation_columns(evaluation).items():
+        setattr(trial, key, value)
+    trial.status = "complete"
+    trial.error = None
+    trial.worker = worker
+    trial.completed_at = utcnow()
+    trial.elapsed_s = study.active_seconds
+    study.n_complete += 1
+    study.sim_seconds += trial.eval_wall_time_s or 0.0
+    if trial.cost is not None and (study.best_cost is None or trial.cost < study.best_cost):
+        study.best_cost = trial.cost
+        study.best_trial_id = trial.id
+    return True
+
+
+def fail_trial(session: Session, study: Study, trial: Trial, error: str, penalty: float) -> bool:
+    """Record a trial as failed with its error and the penalty cost told to the optimizer.
+
+    Returns False (and writes nothing) if the trial is already final.
+    """
+    if trial.status in FINAL_TRIAL_STATUSES:
+        return False
+    trial.status = "failed"
+    trial.error = error[:4000]
+    trial.cost = float(penalty)
+    trial.completed_at = utcnow()
+    trial.elapsed_s = study.active_seconds
+    study.n_failed += 1
+    return True
+
+
+def best_trial(session: Session, study_id: int) -> Trial | None:
+    """The complete trial with the lowest cost (ties: the lowest number)."""
+    return session.scalar(
+        select(Trial)
+        .where(Trial.study_id == study_id, Trial.status == "complete")
+        .order_by(Trial.cost, Trial.number)
+        .limit(1)
+    )
+
+
+def store_best_controller(session: Session, study: Study) -> Controller | None:
+    """Save the study's best gains as controller ``study-<id>-best`` (idempotent)."""
+    best = best_trial(session, study.id)
+    if best is None:
+        return None
+    name = f"study-{study.id}-best"
+    ctrl = session.scalar(select(Controller).where(Controller.name == name))
+    if ctrl is None:
+        ctrl = Controller(name=name, source="study", description=f"best controller of study {study.name!r}")
+        session.add(ctrl)
+    ctrl.gains = list(best.gains)
+    ctrl.study_id = study.id
+    ctrl.trial_id = best.id
+    ctrl.cost = best.cost
+    ctrl.owner_key_id = study.owner_key_id
+    session.flush()
+    study.best_controller_id = ctrl.id
+    study.best_trial_id = best.id
+    study.best_cost = best.cost
+    return ctrl

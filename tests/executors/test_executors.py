@@ -1,0 +1,104 @@
+"""Both executors run the real simulator and return identical results for identical input."""
+
+from __future__ import annotations
+
+import pytest
+
+from services.executors.base import Outcome
+from services.executors.local import LocalExecutor
+from services.studies.testing import HOP, celery_workers, wait_for
+
+
+def _scenario() -> dict:
+    from sim.missions import Mission
+    from sim.params import Scenario
+
+    return Scenario.default(turbulence=True).replace(mission=Mission.from_waypoints(HOP)).to_dict()
+
+
+def _items() -> list[tuple[int, list[float], int]]:
+    from sim.gains import named_gains
+
+    base = [float(g) for g in named_gains("manual")]
+    damped = [float(g) for g in named_gains("manual-damped")]
+    return [(i, base if i % 2 else damped, 100 + i) for i in range(5)]
+
+
+def _collect(ex, n: int, timeout: float = 90) -> dict[int, Outcome]:  # type: ignore[no-untyped-def]
+    got: dict[int, Outcome] = {}
+
+    def more() -> bool:
+        got.update({o.trial_id: o for o in ex.poll(0.2)})
+        return len(got) >= n
+
+    assert wait_for(more, timeout, 0.0)
+    return got
+
+
+def _direct() -> list[dict]:
+    from worker.evaluate import evaluate_payload
+
+    items = _items()
+    return evaluate_payload(_scenario(), [g for _, g, _ in items], [s for _, _, s in items])
+
+
+def test_local_pool_matches_a_direct_call_bit_for_bit(local_pool: LocalExecutor) -> None:
+    assigned = local_pool.submit(_scenario(), _items(), chunk_size=2)
+    assert len(set(assigned.values())) == 3  # 5 candidates in chunks of 2
+    got = _collect(local_pool, 5)
+    expected = _direct()
+    for i in range(5):
+        ev = dict(got[i].evaluation or {})
+        ref = dict(expected[i])
+        ev.pop("wall_time_s"), ref.pop("wall_time_s")
+        assert ev == ref
+        assert got[i].worker and got[i].worker.startswith("local@")
+
+
+def test_bad_input_becomes_an_error_outcome(local_pool: LocalExecutor) -> None:
+    local_pool.submit({"mission": "nowhere"}, [(7, [1.0] * 15, 0)])
+    out = _collect(local_pool, 1)[7]
+    assert out.evaluation is None and "nowhere" in (out.error or "")
+
+
+@pytest.mark.integration
+def test_celery_matches_local_bit_for_bit(redis_url: str, tmp_path, local_pool: LocalExecutor) -> None:  # type: ignore[no-untyped-def]
+    from services.executors.celery_executor import CeleryExecutor
+
+    local_pool.submit(_scenario(), _items(), chunk_size=3)
+    local = _collect(local_pool, 5)
+    with celery_workers(redis_url, 1, log_dir=tmp_path):
+        ex = CeleryExecutor(redis_url, chunk_size=3)
+        ex.submit(_scenario(), _items())
+        remote = _collect(ex, 5)
+        ex.submit({"mission": "nowhere"}, [(9, [1.0] * 15, 0)])
+        bad = _collect(ex, 1)[9]
+        ex.close()
+    for i in range(5):
+        a, b = dict(local[i].evaluation or {}), dict(remote[i].evaluation or {})
+        a.pop("wall_time_s"), b.pop("wall_time_s")
+        assert a == b
+        assert (remote[i].worker or "").startswith("w0@")
+    assert bad.evaluation is None and "nowhere" in (bad.error or "")
+
+
+def test_local_pool_recovers_from_a_killed_process() -> None:
+    import os
+    import signal
+
+    with LocalExecutor(workers=1, chunk_size=5) as ex:
+        ex.submit(_scenario(), _items())
+        first = _collect(ex, 5)
+        assert all(o.evaluation is not None for o in first.values())
+        pids = {int((o.worker or "").rsplit(":", 1)[1]) for o in first.values()}
+        for pid in pids:
+            os.kill(pid, signal.SIGKILL)
+        # The dead process surfaces as error outcomes (or is replaced on submit); either way the
+        # executor keeps working on a fresh pool.
+        deadline_items = _items()
+        ex.submit(_scenario(), deadline_items)
+        out = _collect(ex, 5)
+        if any(o.error for o in out.values()):
+            ex.submit(_scenario(), deadline_items)
+            out = _collect(ex, 5)
+        assert all(o.evaluation is not None for o in out.values())

@@ -1,0 +1,57 @@
+"""Fixtures for study-service tests: fresh databases, a real local pool, real servers."""
+
+from __future__ import annotations
+
+import subprocess
+from collections.abc import Iterator
+
+import pytest
+
+from services.executors.local import LocalExecutor
+from services.store import Store
+from services.store.testing import fresh_postgres_url, migrated_store, postgres_available
+
+REDIS_TEST_URL = "redis://127.0.0.1:6379/11"
+
+
+@pytest.fixture
+def sqlite_url(tmp_path) -> str:  # type: ignore[no-untyped-def]
+    return f"sqlite:///{tmp_path / 'studies.db'}"
+
+
+@pytest.fixture
+def sqlite_store(sqlite_url: str) -> Iterator[Store]:
+    store = migrated_store(sqlite_url)
+    yield store
+    store.dispose()
+
+
+@pytest.fixture(scope="session")
+def local_pool() -> Iterator[LocalExecutor]:
+    """One real process pool for the session (spawning workers costs a second each)."""
+    ex = LocalExecutor(workers=2, chunk_size=2)
+    yield ex
+    ex.close()
+
+
+@pytest.fixture(scope="module")
+def pg_url() -> Iterator[str]:
+    """A fresh PostgreSQL database per test module, migrated, dropped afterwards."""
+    if not postgres_available():
+        pytest.skip("PostgreSQL is not running on 127.0.0.1:5432")
+    with fresh_postgres_url() as url:
+        store = migrated_store(url)
+        store.dispose()
+        yield url
+
+
+def redis_alive() -> bool:
+    return subprocess.run(["redis-cli", "-h", "127.0.0.1", "ping"], capture_output=True).returncode == 0
+
+
+@pytest.fixture
+def redis_url() -> str:
+    if not redis_alive():
+        pytest.skip("Redis is not running on 127.0.0.1:6379")
+    subprocess.run(["redis-cli", "-n", "11", "flushdb"], capture_output=True, check=True)
+    return REDIS_TEST_URL
