@@ -15,7 +15,11 @@ and hold no database credentials. Settings, and why:
   scheduler's batch deadline (600 s default), so Redis does not redeliver a
   batch that is still running; the scheduler re-dispatches lost work first.
 - soft/hard time limits (``HUSHTUNE_TASK_SOFT_TIME_LIMIT_S``/``..._TIME_LIMIT_S``).
-- numba/BLAS thread pools pinned to one thread per process (``pin_threads``).
+- numba/BLAS thread pools pinned to one thread per process: ``hushtune worker``
+  calls ``pin_threads`` before numba is first imported. Importing this module
+  does not change the environment, because the scheduler and the API import it
+  too (for the task name), and numba refuses a thread count that changes after
+  its threads have started.
 """
 
 from __future__ import annotations
@@ -23,10 +27,6 @@ from __future__ import annotations
 import os
 
 from celery import Celery, signals
-
-from worker.evaluate import pin_threads
-
-pin_threads(1)
 
 QUEUE = "hushtune"
 TASK_NAME = "hushtune.evaluate_batch"

@@ -32,6 +32,9 @@ def handle(args: argparse.Namespace) -> int:
         raise CliError("--max-runtime must be > 0")
     if args.broker:
         os.environ["HUSHTUNE_BROKER_URL"] = args.broker
+    from worker.evaluate import pin_threads
+
+    pin_threads(1)  # before numba loads: every pool process inherits one thread each
     from worker.app import QUEUE, make_app
 
     app = make_app(args.broker)
