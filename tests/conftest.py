@@ -1,4 +1,4 @@
-"""Fixtures for study-service tests: fresh databases, a real local pool, real servers."""
+"""Shared fixtures of the service tests: fresh databases, a real local pool, real servers."""
 
 from __future__ import annotations
 
