@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from services.studies.spec import ALGORITHMS, MAX_BATCH_SIZE, MAX_EVALUATIONS, parse_spec
+from services.studies.spec import ALGORITHMS, MAX_BATCH_SIZE, MAX_EVALUATIONS, MAX_WAYPOINTS, parse_spec
 
 MINIMAL = {
     "name": "demo",
@@ -19,6 +19,17 @@ def test_algorithms_mirror_the_optimizers() -> None:
     import services.optimizers
 
     assert ALGORITHMS == services.optimizers.ALGORITHMS
+
+
+def test_waypoint_cap_matches_the_simulator() -> None:
+    import sim.missions
+
+    assert MAX_WAYPOINTS == sim.missions.MAX_WAYPOINTS
+    wp = {"x": 1.0, "y": 1.0, "z": 5.0}
+    base = {"name": "w", "algorithm": "gwo", "budget": {"max_evaluations": 30}}
+    parse_spec({**base, "mission": [wp] * MAX_WAYPOINTS})
+    with pytest.raises(ValueError, match="waypoints"):
+        parse_spec({**base, "mission": [wp] * (MAX_WAYPOINTS + 1)})
 
 
 def test_minimal_spec_gets_defaults() -> None:
@@ -41,7 +52,7 @@ def test_minimal_spec_gets_defaults() -> None:
         ({"warm_start": [1.0] * 14}, "warm_start"),
         ({"warm_start": "magic"}, "warm_start"),
         ({"mission": [{"x": 0, "y": 0, "z": -1}]}, "mission.0"),
-        ({"mission": [{"x": 0, "y": 0, "z": 1}] * 201}, "mission"),
+        ({"mission": [{"x": 0, "y": 0, "z": 1}] * (MAX_WAYPOINTS + 1)}, "mission"),
         ({"mission": 42}, "mission"),
         ({"search_box": {"lower": [1.0] * 15, "upper": [0.5] * 15}}, "search_box"),
         ({"cost_weights": {"loudness": 1.0}}, "cost_weights"),
