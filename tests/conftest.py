@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 from collections.abc import Iterator
 
@@ -55,3 +56,19 @@ def redis_url() -> str:
         pytest.skip("Redis is not running on 127.0.0.1:6379")
     subprocess.run(["redis-cli", "-n", "11", "flushdb"], capture_output=True, check=True)
     return REDIS_TEST_URL
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):  # type: ignore[no-untyped-def]
+    """In CI, a server-backed test that skips because its server is down fails instead.
+
+    `.ci/run` starts PostgreSQL and Redis before the suite, so a skip there means the
+    distributed mode went untested; locally the skip stays a skip.
+    """
+    outcome = yield
+    report = outcome.get_result()
+    if os.environ.get("CI") and report.skipped and isinstance(report.longrepr, tuple):
+        reason = str(report.longrepr[2])
+        if "PostgreSQL" in reason or "Redis" in reason:
+            report.outcome = "failed"
+            report.longrepr = f"CI: server-backed test skipped ({reason}); is the server running?"
