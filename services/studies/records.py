@@ -22,6 +22,7 @@ from services.store.models import (
     Trial,
     utcnow,
 )
+from services.store.queries import best_trial
 
 
 def evaluation_columns(evaluation: dict[str, Any]) -> dict[str, Any]:
@@ -82,16 +83,6 @@ def fail_trial(session: Session, study: Study, trial: Trial, error: str, penalty
     trial.elapsed_s = study.active_seconds
     study.n_failed += 1
     return True
-
-
-def best_trial(session: Session, study_id: int) -> Trial | None:
-    """The complete trial with the lowest cost (ties: the lowest number)."""
-    return session.scalar(
-        select(Trial)
-        .where(Trial.study_id == study_id, Trial.status == "complete")
-        .order_by(Trial.cost, Trial.number)
-        .limit(1)
-    )
 
 
 def store_best_controller(session: Session, study: Study) -> Controller | None:

@@ -30,6 +30,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from services.store.models import TERM_NAMES
+
 ALGORITHMS: tuple[str, ...] = ("random", "ga", "pso", "gwo", "bo", "cmaes", "sac", "td3")
 """Mirror of ``services.optimizers.ALGORITHMS`` (a test checks they agree)."""
 
@@ -46,17 +48,6 @@ POPULATION_ALGORITHMS = ("ga", "pso", "gwo", "cmaes")
 DEFAULT_POPULATION = 30
 DEFAULT_BATCH = 8
 NAMED_WARM_STARTS = ("manual", "manual-damped", "companion-gwo", "ziegler-nichols")
-TERM_NAMES: tuple[str, ...] = (
-    "mission_time",
-    "final_distance",
-    "attitude_oscillation",
-    "thrust_oscillation",
-    "completion",
-    "overshoot",
-    "power",
-    "noise",
-    "no_movement",
-)
 
 _Name = Annotated[str, Field(min_length=1, max_length=200)]
 

@@ -3,8 +3,14 @@
 from __future__ import annotations
 
 import datetime as dt
-from collections.abc import Sequence
+import socket
+import threading
+import time
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from typing import Any
 
+import httpx
 from sqlalchemy import update
 
 from services.store.db import Store
@@ -80,3 +86,36 @@ def add_trials(
 def set_status(store: Store, study_id: int, status: str) -> None:
     with store.transaction(write=True) as s:
         s.execute(update(Study).where(Study.id == study_id).values(status=status))
+
+
+@contextmanager
+def live_api(app: Any, runner: Any) -> Iterator[str]:
+    """Serve ``app`` with uvicorn on a free localhost port in a thread; yield its base URL.
+
+    Waits until ``/health`` answers, starts the evaluation ``runner``, and on exit stops
+    the runner, its executor and the server.
+    """
+    import uvicorn
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    base = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.time() + 30
+        while time.time() < deadline:
+            try:
+                if httpx.get(f"{base}/health", timeout=1).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                time.sleep(0.1)
+        runner.start()
+        yield base
+    finally:
+        runner.stop()
+        runner._executor.close()
+        server.should_exit = True
+        thread.join(timeout=20)

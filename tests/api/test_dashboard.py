@@ -8,10 +8,7 @@ from __future__ import annotations
 
 import json
 import shutil
-import socket
 import subprocess
-import threading
-import time
 from pathlib import Path
 
 import httpx
@@ -21,7 +18,7 @@ from api.app import create_app
 from api.runner import EvaluationRunner
 from services.executors.local import LocalExecutor
 from tests.api.conftest import MINIMAL_SPEC, Keys
-from tests.api.helpers import add_trials
+from tests.api.helpers import add_trials, live_api
 
 HERE = Path(__file__).resolve().parent
 APP_JS = HERE.parents[1] / "api" / "dashboard" / "app.js"
@@ -30,26 +27,10 @@ APP_JS = HERE.parents[1] / "api" / "dashboard" / "app.js"
 @pytest.mark.slow
 @pytest.mark.skipif(shutil.which("node") is None, reason="needs node")
 def test_dashboard_views_draw_against_the_live_api(settings, store, keys: Keys) -> None:
-    import uvicorn
-
     app = create_app(settings, store, run_evaluations=False)
     runner = EvaluationRunner(store, settings, executor=LocalExecutor(workers=1))
     app.state.runner = runner
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    base = f"http://127.0.0.1:{port}"
-    try:
-        for _ in range(100):
-            try:
-                if httpx.get(f"{base}/health", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                time.sleep(0.1)
-        runner.start()
+    with live_api(app, runner) as base:
         h = keys.owner
         sid = httpx.post(f"{base}/api/v1/studies", json=MINIMAL_SPEC, headers=h).json()["id"]
         add_trials(store, sid, [300.0, 250.0, 260.0, 200.0], status="completed")
@@ -68,11 +49,6 @@ def test_dashboard_views_draw_against_the_live_api(settings, store, keys: Keys) 
             text=True,
             timeout=240,
         )
-    finally:
-        runner.stop()
-        runner._executor.close()
-        server.should_exit = True
-        thread.join(timeout=20)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     assert out["errors"] == [] and out["error"] == ""

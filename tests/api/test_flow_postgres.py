@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import socket
-import threading
-import time
 import uuid
 from collections.abc import Iterator
 
@@ -19,6 +16,7 @@ from services.executors.local import LocalExecutor
 from services.store.db import Store, make_engine
 from services.store.migrate import upgrade
 from tests.api.flow import run_flow
+from tests.api.helpers import live_api
 
 pytestmark = pytest.mark.integration
 
@@ -45,33 +43,13 @@ def pg_url() -> Iterator[str]:
 
 @pytest.fixture(scope="module")
 def server(pg_url: str) -> Iterator[tuple[str, Store]]:
-    import uvicorn
-
     store = Store(pg_url, pool_size=5)
     settings = ApiSettings(database_url=pg_url, api_evaluation_workers=0, api_sse_interval_s=0.1)
     app = create_app(settings, store, run_evaluations=False)
     runner = EvaluationRunner(store, settings, executor=LocalExecutor(workers=1))
     app.state.runner = runner
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    srv = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=srv.run, daemon=True)
-    thread.start()
-    base = f"http://127.0.0.1:{port}"
-    deadline = time.time() + 30
-    while time.time() < deadline:
-        try:
-            if httpx.get(f"{base}/health", timeout=1).status_code == 200:
-                break
-        except httpx.HTTPError:
-            time.sleep(0.1)
-    runner.start()
-    yield base, store
-    runner.stop()
-    runner._executor.close()
-    srv.should_exit = True
-    thread.join(timeout=20)
+    with live_api(app, runner) as base:
+        yield base, store
     store.dispose()
 
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from sqlalchemy import select
 
+import sim.cost
 from services.executors.local import LocalExecutor
 from services.store import Store
 from services.store.models import Controller, Study, Trial
@@ -55,20 +56,7 @@ def test_study_runs_exactly_its_budget_and_stores_the_best(
     # The warm start is the first trial, and every stored cost equals its terms' sum (Eq. 17).
     assert trials[0].gains == study.warm_start_gains
     for t in trials:
-        terms = [
-            getattr(t, n)
-            for n in (
-                "mission_time",
-                "final_distance",
-                "attitude_oscillation",
-                "thrust_oscillation",
-                "completion",
-                "overshoot",
-                "power",
-                "noise",
-                "no_movement",
-            )
-        ]
+        terms = [getattr(t, n) for n in sim.cost.TERM_NAMES]
         assert np.isclose(sum(terms), t.cost, rtol=1e-9, atol=1e-9)
 
 
