@@ -8,7 +8,9 @@ Accuracy is recomputed here from the shipped assets with the numpy inference (no
 - ``wunderli_test_*``: the regression fitted on train + validation, same test rows.
 - ``additive_oracle_test_rmse_db``: a per-band two-way table (microphone + flight instant)
   fitted on the row split's train + validation rows -- it is told which instant a row
-  belongs to, which the DNN must infer from the RPMs: a floor for any (zeta, RPM) model.
+  belongs to, which the DNN must infer from the RPMs: a floor for any (zeta, RPM) model
+  of additive structure; ``*_mean_200_row_splits`` / ``*_best_of_200_row_splits``: the same
+  oracle on 200 other seeded row splits (the paper's 2.5 dB is below the best of them).
 Speed: ``dnn_us_per_query`` (one numpy forward pass, one input), ``table_us_per_query``
 (one control step's source SWL in numba: 4 bilinear lookups + power sum),
 ``noise_map_ms_per_mission`` (a 150 s, 18,750-step mission on a 100 m x 100 m grid at 2 m:
@@ -33,7 +35,7 @@ import numba as nb
 import numpy as np
 
 from sim.acoustics.bands import ASSETS_DIR
-from sim.acoustics.data import instant_split, load_emission_data, row_split
+from sim.acoustics.data import EmissionData, Split, instant_split, load_emission_data, row_split
 from sim.acoustics.emission import DnnEmission, load_dnn
 from sim.acoustics.inloop import default_swl_table, source_swl_step
 from sim.acoustics.metrics import all_metrics
@@ -60,13 +62,27 @@ def _accuracy() -> dict[str, float]:
         if suffix == "":
             for k, v in all_metrics(d.lw_db[te], load_dnn().predict(d.zeta[te], d.rpm[te])).items():
                 out[f"shipped_dnn_test_{k}"] = v
-            trva = np.concatenate([split.train, split.val])
-            onehot = np.zeros((d.n, 7 + 30))
-            onehot[np.arange(d.n), d.mic - 1] = 1.0
-            onehot[np.arange(d.n), 7 + d.instant] = 1.0
-            coef, *_ = np.linalg.lstsq(onehot[trva], d.lw_db[trva], rcond=None)
-            out["additive_oracle_test_rmse_db"] = all_metrics(d.lw_db[te], onehot[te] @ coef)["rmse_db"]
+            out["additive_oracle_test_rmse_db"] = _oracle_rmse(d, split)
+            # The same oracle on 200 other seeded row splits: is 2.5 dB within reach of any split?
+            many = np.array([_oracle_rmse(d, row_split(d, seed=k)) for k in range(200)])
+            out["additive_oracle_test_rmse_db_mean_200_row_splits"] = float(many.mean())
+            out["additive_oracle_test_rmse_db_best_of_200_row_splits"] = float(many.min())
     return out
+
+
+def _oracle_rmse(d: EmissionData, split: Split) -> float:
+    """Test RMSE of a per-band fit with one level per microphone and one per flight instant.
+
+    It is told which instant each row is (no model of the simulator can be), and on this
+    data zeta is a function of the microphone and the RPMs of the instant, so it bounds
+    what any model of (zeta, RPM1..4) with additive structure can reach on the split.
+    """
+    trva = np.concatenate([split.train, split.val])
+    onehot = np.zeros((d.n, 7 + 30))
+    onehot[np.arange(d.n), d.mic - 1] = 1.0
+    onehot[np.arange(d.n), 7 + d.instant] = 1.0
+    coef, *_ = np.linalg.lstsq(onehot[trva], d.lw_db[trva], rcond=None)
+    return all_metrics(d.lw_db[split.test], onehot[split.test] @ coef)["rmse_db"]
 
 
 def _dnn_us() -> tuple[float, float]:

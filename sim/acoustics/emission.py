@@ -3,8 +3,16 @@
 The DNN (paper Table 2) maps x = (zeta [rad], RPM1, RPM2, RPM3, RPM4) -- five inputs, each
 standardised by the mean and standard deviation of its training rows -- to the 63-band
 whole-drone sound power level L_w [dB] (outputs de-standardised per band). Hidden layers use
-LeakyReLU. Weights come from a small ``.npz`` written by ``python -m sim.acoustics.train``;
-no torch at run time.
+LeakyReLU. Two structures, chosen by the training search:
+
+- ``joint``: one MLP over all five inputs;
+- ``additive``: L_w = g(zeta) + h(RPM1..4), a directivity MLP plus an operating-state MLP
+  summed in dB -- the separation Wunderli's regression makes, with learned terms. On this
+  data zeta takes one value per microphone and the RPMs one set per flight instant, so the
+  joint net has to learn 30 x 7 cells from 147 rows; the additive one 30 + 7 effects.
+
+Weights come from a small ``.npz`` written by ``python -m sim.acoustics.train``; no torch at
+run time.
 
 RPM law (outside the data): the measurements span only 2,470-2,950 RPM per rotor and
 2,698-2,729 RPM in the mean over the four rotors, so a level-versus-speed exponent cannot be
@@ -73,17 +81,31 @@ def _leaky_relu(x: np.ndarray, slope: float) -> np.ndarray:
     return np.where(x > 0.0, x, slope * x)
 
 
+def _mlp(x: np.ndarray, weights: tuple[np.ndarray, ...], biases: tuple[np.ndarray, ...],
+         slope: float) -> np.ndarray:
+    """Dense layers with LeakyReLU between them (none after the last)."""
+    last = len(weights) - 1
+    for i, (wi, bi) in enumerate(zip(weights, biases, strict=True)):
+        x = x @ wi + bi
+        if i < last:
+            x = _leaky_relu(x, slope)
+    return x
+
+
 @dataclass(frozen=True)
 class DnnEmission:
     """The trained emission DNN as plain arrays.
 
     Attributes:
-        weights: per layer (n_in, n_out) matrices.
-        biases: per layer (n_out,) vectors.
+        weights: per layer (n_in, n_out) matrices of the main MLP: over all five standardised
+            inputs (``joint``) or over the four RPMs only (``additive``).
+        biases: per layer (n_out,) vectors of the main MLP.
         x_mean, x_std: input standardisation, (5,) for (zeta, RPM1..RPM4).
         y_mean, y_std: output de-standardisation per band, (63,).
         slope: LeakyReLU negative slope.
         meta: training metadata (hyperparameters, split, seed).
+        directivity_weights, directivity_biases: the g(zeta) MLP of the ``additive``
+            structure; empty for ``joint``.
     """
 
     weights: tuple[np.ndarray, ...]
@@ -94,6 +116,13 @@ class DnnEmission:
     y_std: np.ndarray
     slope: float
     meta: dict
+    directivity_weights: tuple[np.ndarray, ...] = ()
+    directivity_biases: tuple[np.ndarray, ...] = ()
+
+    @property
+    def structure(self) -> str:
+        """``additive`` (g(zeta) + h(RPMs)) or ``joint`` (one MLP over all inputs)."""
+        return "additive" if self.directivity_weights else "joint"
 
     def predict(self, zeta: np.ndarray | float, rpm: np.ndarray) -> np.ndarray:
         """Whole-drone band levels L_w [dB].
@@ -119,18 +148,20 @@ class DnnEmission:
         w = np.broadcast_to(w, (*lead, 4))
         if not (np.all(np.isfinite(z)) and np.all(np.isfinite(w))):
             raise ValueError("zeta and rpm must be finite")
-        h = (np.concatenate([z[..., None], w], axis=-1) - self.x_mean) / self.x_std
-        last = len(self.weights) - 1
-        for i, (wi, bi) in enumerate(zip(self.weights, self.biases, strict=True)):
-            h = h @ wi + bi
-            if i < last:
-                h = _leaky_relu(h, self.slope)
-        return h * self.y_std + self.y_mean
+        x = (np.concatenate([z[..., None], w], axis=-1) - self.x_mean) / self.x_std
+        if self.directivity_weights:
+            out = (_mlp(x[..., 1:], self.weights, self.biases, self.slope)
+                   + _mlp(x[..., :1], self.directivity_weights, self.directivity_biases, self.slope))
+        else:
+            out = _mlp(x, self.weights, self.biases, self.slope)
+        return out * self.y_std + self.y_mean
 
     def to_npz(self, path: str | Path) -> None:
         """Write the model to ``path`` (.npz, float64 arrays + JSON metadata)."""
         arrays = {f"w{i}": w for i, w in enumerate(self.weights)}
         arrays.update({f"b{i}": b for i, b in enumerate(self.biases)})
+        arrays.update({f"gw{i}": w for i, w in enumerate(self.directivity_weights)})
+        arrays.update({f"gb{i}": b for i, b in enumerate(self.directivity_biases)})
         np.savez(path, x_mean=self.x_mean, x_std=self.x_std, y_mean=self.y_mean, y_std=self.y_std,
                  slope=np.float64(self.slope), meta=np.array(json.dumps(self.meta)), **arrays)
 
@@ -139,12 +170,15 @@ class DnnEmission:
         """Read a model written by :meth:`to_npz`."""
         with np.load(path) as z:
             n_layers = sum(1 for k in z.files if k.startswith("w"))
+            n_dir = sum(1 for k in z.files if k.startswith("gw"))
             model = cls(
                 weights=tuple(np.array(z[f"w{i}"]) for i in range(n_layers)),
                 biases=tuple(np.array(z[f"b{i}"]) for i in range(n_layers)),
                 x_mean=np.array(z["x_mean"]), x_std=np.array(z["x_std"]),
                 y_mean=np.array(z["y_mean"]), y_std=np.array(z["y_std"]),
                 slope=float(z["slope"]), meta=json.loads(str(z["meta"])),
+                directivity_weights=tuple(np.array(z[f"gw{i}"]) for i in range(n_dir)),
+                directivity_biases=tuple(np.array(z[f"gb{i}"]) for i in range(n_dir)),
             )
         if model.y_mean.shape != (N_BANDS,) or model.x_mean.shape != (5,):
             raise ValueError(f"{path}: not an emission DNN (expected 5 inputs and {N_BANDS} outputs)")

@@ -1,7 +1,8 @@
 """Train both emission models on the M300 measurements: ``python -m sim.acoustics.train``.
 
 For each of the two seeded splits (``sim.acoustics.data``): a small Optuna search (TPE,
-seeded) over the DNN architecture, learning rate and weight decay, scored by 5-fold
+seeded) over the DNN structure (``joint`` MLP or ``additive`` directivity + operating-state
+MLPs, see ``emission.py``), depth, width, learning rate and weight decay, scored by 5-fold
 cross-validation on the training rows (folds by flight instant for the instant split);
 then the best DNN is refitted on the training rows with early stopping on the validation
 rows, and scored on the test rows. The Wunderli regression is fitted on train + validation
@@ -30,15 +31,17 @@ from sim.acoustics.metrics import all_metrics
 from sim.acoustics.wunderli import fit_wunderli
 
 SEED = 7
-N_TRIALS = 14
+N_TRIALS = 16
 N_FOLDS = 5
-MAX_EPOCHS = 4000
+MAX_EPOCHS = 8000
 PATIENCE = 300
 EVAL_EVERY = 10
 SLOPE = 0.01
 WIDTHS = {1: [64, 128, 256, 512], 2: [32, 64, 128, 256], 3: [32, 64, 128]}
 """Hidden widths searched per depth: deeper nets get narrower layers, which bounds the cost of
 the search (a few CPU minutes on one thread)."""
+DIRECTIVITY_WIDTH = 32
+"""Hidden width of the g(zeta) MLP of the additive structure (one layer: zeta has 7 values)."""
 SPLIT_FILES = {"row": "emission_dnn_row_split.npz", "by_instant": "emission_dnn_by_instant.npz"}
 WUNDERLI_FILES = {"row": "wunderli_row_split.npz", "by_instant": "wunderli_by_instant.npz"}
 REPORT_FILE = "emission_training_report.json"
@@ -69,14 +72,27 @@ def _fit(x_tr: np.ndarray, y_tr: np.ndarray, x_va: np.ndarray | None, y_va: np.n
         return torch.tensor(a, dtype=torch.float32)
 
     xt, yt = t((x_tr - x_mean) / x_std), t((y_tr - y_mean) / y_std)
-    layers: list[torch.nn.Module] = []
-    n_in = x_tr.shape[1]
-    for _ in range(params["n_layers"]):
-        layers += [torch.nn.Linear(n_in, params["width"]), torch.nn.LeakyReLU(SLOPE)]
-        n_in = params["width"]
-    layers.append(torch.nn.Linear(n_in, y_tr.shape[1]))
-    net = torch.nn.Sequential(*layers)
-    opt = torch.optim.Adam(net.parameters(), lr=params["lr"], weight_decay=params["weight_decay"])
+
+    def mlp(n_in: int, n_layers: int, width: int) -> torch.nn.Sequential:
+        layers: list[torch.nn.Module] = []
+        for _ in range(n_layers):
+            layers += [torch.nn.Linear(n_in, width), torch.nn.LeakyReLU(SLOPE)]
+            n_in = width
+        layers.append(torch.nn.Linear(n_in, y_tr.shape[1]))
+        return torch.nn.Sequential(*layers)
+
+    additive = params.get("structure", "joint") == "additive"
+    main = mlp(x_tr.shape[1] - (1 if additive else 0), params["n_layers"], params["width"])
+    directivity = mlp(1, 1, DIRECTIVITY_WIDTH) if additive else None
+
+    def net(x: torch.Tensor) -> torch.Tensor:
+        if directivity is None:
+            return main(x)
+        return main(x[:, 1:]) + directivity(x[:, :1])
+
+    modules = [main] if directivity is None else [main, directivity]
+    parameters = [p for m in modules for p in m.parameters()]
+    opt = torch.optim.Adam(parameters, lr=params["lr"], weight_decay=params["weight_decay"])
     if x_va is not None:
         xv, yv = t((x_va - x_mean) / x_std), t((y_va - y_mean) / y_std)
     best_val, best_epoch = np.inf, epochs - 1
@@ -91,19 +107,26 @@ def _fit(x_tr: np.ndarray, y_tr: np.ndarray, x_va: np.ndarray | None, y_va: np.n
                 val = float(torch.mean((net(xv) - yv) ** 2))
             if val < best_val:
                 best_val, best_epoch = val, epoch
-                best_state = [p.detach().clone() for p in net.parameters()]
+                best_state = [p.detach().clone() for p in parameters]
             elif epoch - best_epoch > PATIENCE:
                 break
     if best_state is not None:
         with torch.no_grad():
-            for p, b in zip(net.parameters(), best_state, strict=True):
+            for p, b in zip(parameters, best_state, strict=True):
                 p.copy_(b)
-    linears = [m for m in net if isinstance(m, torch.nn.Linear)]
+
+    def arrays(m: torch.nn.Sequential) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+        linears = [layer for layer in m if isinstance(layer, torch.nn.Linear)]
+        return (tuple(layer.weight.detach().double().numpy().T.copy() for layer in linears),
+                tuple(layer.bias.detach().double().numpy().copy() for layer in linears))
+
+    weights, biases = arrays(main)
+    g_weights, g_biases = arrays(directivity) if directivity is not None else ((), ())
     model = DnnEmission(
-        weights=tuple(m.weight.detach().double().numpy().T.copy() for m in linears),
-        biases=tuple(m.bias.detach().double().numpy().copy() for m in linears),
+        weights=weights, biases=biases,
         x_mean=x_mean, x_std=x_std, y_mean=y_mean, y_std=y_std, slope=SLOPE,
         meta={"params": params, "seed": seed, "inputs": ["zeta_rad", "rpm1", "rpm2", "rpm3", "rpm4"]},
+        directivity_weights=g_weights, directivity_biases=g_biases,
     )
     return _Fit(model, best_epoch, float(best_val))
 
@@ -132,6 +155,7 @@ def _search(x: np.ndarray, y: np.ndarray, groups: np.ndarray | None, seed: int) 
     def objective(trial: optuna.Trial) -> float:
         n_layers = trial.suggest_int("n_layers", 1, 3)
         params = {
+            "structure": trial.suggest_categorical("structure", ["joint", "additive"]),
             "n_layers": n_layers,
             "width": trial.suggest_categorical(f"width_{n_layers}", WIDTHS[n_layers]),
             "lr": trial.suggest_float("lr", 3e-4, 1e-2, log=True),
@@ -144,7 +168,11 @@ def _search(x: np.ndarray, y: np.ndarray, groups: np.ndarray | None, seed: int) 
 
     study = optuna.create_study(direction="minimize", sampler=optuna.samplers.TPESampler(seed=seed))
     # NOTE: close to the paper's architecture (two hidden layers, lr 1e-4..3e-4, Table 2) first.
-    study.enqueue_trial({"n_layers": 2, "width_2": 32, "lr": 3e-4, "weight_decay": 1e-7})
+    study.enqueue_trial({"structure": "joint", "n_layers": 2, "width_2": 32, "lr": 3e-4,
+                         "weight_decay": 1e-7})
+    # NOTE: and the additive structure with one hidden layer, so both are in the search's start.
+    study.enqueue_trial({"structure": "additive", "n_layers": 1, "width_1": 64, "lr": 3e-3,
+                         "weight_decay": 1e-4})
     study.optimize(objective, n_trials=N_TRIALS)
     return dict(study.best_trial.user_attrs["params"]), float(study.best_value)
 

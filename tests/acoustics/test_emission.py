@@ -36,9 +36,10 @@ def test_numpy_inference_reproduces_training_metrics(split_fn, name: str, file: 
 
 def test_dnn_beats_wunderli_on_both_splits() -> None:
     # Paper Table 2 ordering: the DNN is more accurate than the regression.
-    # Regression guards a little above the seeded results (row 4.1 dB, by instant 5.2 dB);
-    # the paper's 2.5 dB is below what (zeta, RPM) can reach on this data (see the benchmark).
-    limits = {"row": 4.5, "by_instant": 6.0}
+    # Regression guards a little above the seeded results (row 3.5 dB, by instant 5.5 dB);
+    # the paper's 2.5 dB is below what (zeta, RPM) can reach on this data (see the benchmark:
+    # a table told each row's microphone and flight instant scores 3.4 dB on this split).
+    limits = {"row": 3.8, "by_instant": 6.0}
     for name, r in _report().items():
         assert r["dnn_test"]["rmse_db"] < r["wunderli_test"]["rmse_db"]
         assert r["dnn_test"]["rmse_db"] < limits[name]
@@ -91,3 +92,39 @@ def test_wunderli_recovers_a_known_polynomial() -> None:
 def test_smape_definition() -> None:
     assert smape_pct(np.array([100.0]), np.array([100.0])) == 0.0
     assert smape_pct(np.array([90.0]), np.array([110.0])) == pytest.approx(20.0)
+
+
+def _random_additive(rng: np.random.Generator) -> DnnEmission:
+    """A small additive model with random weights: 4 RPMs -> 8 -> 63, zeta -> 5 -> 63."""
+    def layer(n_in: int, n_out: int) -> tuple[np.ndarray, np.ndarray]:
+        return rng.normal(size=(n_in, n_out)), rng.normal(size=n_out)
+
+    (w0, b0), (w1, b1) = layer(4, 8), layer(8, 63)
+    (g0, c0), (g1, c1) = layer(1, 5), layer(5, 63)
+    return DnnEmission(weights=(w0, w1), biases=(b0, b1), x_mean=np.full(5, 1000.0), x_std=np.full(5, 500.0),
+                       y_mean=np.full(63, 60.0), y_std=np.full(63, 3.0), slope=0.01, meta={},
+                       directivity_weights=(g0, g1), directivity_biases=(c0, c1))
+
+
+def test_additive_structure_separates_directivity_from_rotor_speed(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    # L(zeta, w) = g(zeta) + h(w): the level difference between two angles is the same at any
+    # rotor speeds (the Wunderli separation), and the model survives its file format exactly.
+    m = _random_additive(np.random.default_rng(3))
+    assert m.structure == "additive"
+    w1, w2 = np.array([2600.0, 2700, 2650, 2750]), np.array([1200.0, 2900, 400, 3000])
+    d1 = m.predict(0.1, w1) - m.predict(1.4, w1)
+    d2 = m.predict(0.1, w2) - m.predict(1.4, w2)
+    np.testing.assert_allclose(d1, d2, rtol=0, atol=1e-9)
+    assert np.max(np.abs(m.predict(0.1, w1) - m.predict(0.1, w2))) > 1.0  # h does depend on RPM
+    m.to_npz(tmp_path / "m.npz")
+    back = DnnEmission.from_npz(tmp_path / "m.npz")
+    assert back.structure == "additive"
+    np.testing.assert_array_equal(back.predict(0.7, w2), m.predict(0.7, w2))
+
+
+def test_shipped_structure_is_the_searched_one() -> None:
+    # The model the simulator uses has the structure the row split's search chose.
+    chosen = _report()["row"]["best_params"].get("structure", "joint")
+    assert load_dnn().structure == chosen
+    assert DnnEmission.from_npz(ASSETS_DIR / "emission_dnn_by_instant.npz").structure == (
+        _report()["by_instant"]["best_params"].get("structure", "joint"))
