@@ -7,10 +7,17 @@ PostgreSQL + Redis, real Celery worker processes (``hushtune worker
 Overhead per trial = (wall time of the study - pure simulation time) / trials,
 with one worker, where the pure simulation time is the sum of the simulator's
 own ``wall_time_s`` over the trials; it covers dispatch, broker, ingest,
-optimizer and database. ``pure_sim_scaling_efficiency`` runs one and then two
-bare simulator processes (no queue, no database): the ceiling the machine itself
-puts on the 1 -> 2 worker scaling. It is measured again on a study that already holds
+optimizer and database. It is measured again on a study that already holds
 100,000 stored trials (bulk-inserted with one INSERT ... SELECT).
+
+Scaling: each repetition runs the study on 1 and then 2 workers, then one and
+two bare simulator processes (no queue, no database) right after, which gives the
+ceiling the machine itself puts on 1 -> 2 scaling at that moment (the two vCPUs of
+this machine deliver anywhere from 80 % to 96 % of twice one, minute to minute).
+Figures are medians over the repetitions: ``scaling_efficiency`` (2-worker rate over
+twice the 1-worker rate), ``pure_sim_scaling_efficiency`` (the ceiling) and
+``scaling_efficiency_vs_machine`` (their ratio per repetition: what orchestration
+keeps of what the machine allows).
 
 Run: ``.venv/bin/python benchmarks/throughput.py`` (needs PostgreSQL on
 127.0.0.1:5432 and Redis on 127.0.0.1:6379). Writes
@@ -22,6 +29,7 @@ from __future__ import annotations
 
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -48,7 +56,7 @@ N = int(os.environ.get("BENCH_N", 384))  # evaluations per measured study
 BATCH = int(os.environ.get("BENCH_BATCH", 64))  # candidates per generation
 CHUNK = int(os.environ.get("BENCH_CHUNK", 8))  # candidates per Celery task / pool task
 PREFILL = 100_000
-REPS = int(os.environ.get("BENCH_REPS", 2))
+REPS = int(os.environ.get("BENCH_REPS", 4))
 
 
 def _spec(name: str, n: int) -> dict[str, Any]:
@@ -163,27 +171,51 @@ def main() -> int:
     with fresh_postgres_url("hushtune_bench") as url, tempfile.TemporaryDirectory() as tmp:
         store = migrated_store(url)
         runs: dict[str, dict[str, float]] = {}
-        # 1 and 2 workers alternate REPS times; the best of each is kept, which filters out
-        # bursts of load from other processes on the shared cores.
-        for rep, workers in [(r, w) for r in range(REPS) for w in (1, 2)]:
-            with celery_workers(BROKER, workers, log_dir=Path(tmp), env=None):
-                ex = CeleryExecutor(BROKER, chunk_size=CHUNK)
-                _warm(ex, store, workers)
-                with store.transaction(write=True) as s:
-                    sid = create_study(s, _spec(f"celery-{workers}w-{rep}", N)).id
-                run = _run(store, ex, sid)
-                key = f"celery_{workers}w"
-                if key not in runs or run["evals_per_s"] > runs[key]["evals_per_s"]:
-                    runs[key] = run
-                if workers == 1 and rep == 0:
+        reps: list[dict[str, float]] = []
+        for rep in range(REPS):
+            rates: dict[int, dict[str, float]] = {}
+            for workers in (1, 2):
+                with celery_workers(BROKER, workers, log_dir=Path(tmp), env=None):
+                    ex = CeleryExecutor(BROKER, chunk_size=CHUNK, parallelism=workers)
+                    _warm(ex, store, workers)
                     with store.transaction(write=True) as s:
-                        big = create_study(s, _spec("celery-1w-100k", N)).id
-                    _prefill(store, big, PREFILL)
-                    runs["celery_1w_100k"] = _run(store, ex, big)
-                    with store.transaction() as s:
-                        stored = s.scalar(select(func.count()).select_from(Trial))
-                    results["trials_stored_at_100k_run"] = int(stored or 0)
-                ex.close()
+                        sid = create_study(s, _spec(f"celery-{workers}w-{rep}", N)).id
+                    rates[workers] = _run(store, ex, sid)
+                    if workers == 1 and rep == 0:
+                        with store.transaction(write=True) as s:
+                            big = create_study(s, _spec("celery-1w-100k", N)).id
+                        _prefill(store, big, PREFILL)
+                        runs["celery_1w_100k"] = _run(store, ex, big)
+                        with store.transaction() as s:
+                            stored = s.scalar(select(func.count()).select_from(Trial))
+                        results["trials_stored_at_100k_run"] = int(stored or 0)
+                    ex.close()
+            # The machine's own ceiling right now: two bare simulator processes, no orchestration.
+            pure1, pure2 = _pure_sim_rate(1), _pure_sim_rate(2)
+            one, two = rates[1], rates[2]
+            eff = two["evals_per_s"] / (2 * one["evals_per_s"])
+            ceiling = pure2 / (2 * pure1)
+            reps.append(
+                {
+                    "evals_per_s_1_worker": one["evals_per_s"],
+                    "evals_per_s_2_workers": two["evals_per_s"],
+                    "overhead_ms_per_trial": one["overhead_ms_per_trial"],
+                    "scaling_efficiency": eff,
+                    "pure_sim_scaling_efficiency": ceiling,
+                    "scaling_efficiency_vs_machine": eff / ceiling,
+                    # Under CPU contention each evaluation gets slower with 2 workers; this
+                    # divides that out, leaving the part of the loss due to orchestration.
+                    "scaling_efficiency_sim_normalized": eff
+                    * (two["sim_s"] / two["n"])
+                    / (one["sim_s"] / one["n"]),
+                    "pure_sim_evals_per_s_1_process": pure1,
+                    "pure_sim_evals_per_s_2_processes": pure2,
+                    "sim_ms_per_evaluation": one["sim_s"] / one["n"] * 1e3,
+                }
+            )
+            for workers, run in rates.items():
+                runs[f"celery_{workers}w_rep{rep}"] = run
+            print(f"rep {rep}: " + ", ".join(f"{k} {v:.3f}" for k, v in reps[-1].items()), flush=True)
         store.dispose()
 
         local_store = migrated_store(f"sqlite:///{Path(tmp) / 'local.db'}")
@@ -194,31 +226,16 @@ def main() -> int:
             runs["local_1w"] = _run(local_store, lex, sid)
         local_store.dispose()
 
-    # The machine's own ceiling: two bare simulator processes on the two cores, no orchestration.
-    pure1, pure2 = _pure_sim_rate(1), _pure_sim_rate(2)
-    results["pure_sim_evals_per_s_1_process"] = round(pure1, 2)
-    results["pure_sim_evals_per_s_2_processes"] = round(pure2, 2)
-    results["pure_sim_scaling_efficiency"] = round(pure2 / (2 * pure1), 3)
-    one, two = runs["celery_1w"], runs["celery_2w"]
+    for key in reps[0]:
+        results[key] = round(statistics.median(r[key] for r in reps), 3)
+    for key in ("scaling_efficiency", "pure_sim_scaling_efficiency"):
+        results[f"{key}_per_rep"] = [round(r[key], 3) for r in reps]
     results.update(
         {
-            "evals_per_s_1_worker": round(one["evals_per_s"], 2),
-            "evals_per_s_2_workers": round(two["evals_per_s"], 2),
-            "scaling_efficiency": round(two["evals_per_s"] / (2 * one["evals_per_s"]), 3),
-            # Under CPU contention (2 shared cores) each evaluation gets slower with 2 workers; this
-            # variant divides that out, leaving the part of the loss due to orchestration.
-            "scaling_efficiency_sim_normalized": round(
-                two["evals_per_s"]
-                / (2 * one["evals_per_s"])
-                * (two["sim_s"] / two["n"])
-                / (one["sim_s"] / one["n"]),
-                3,
-            ),
-            "overhead_ms_per_trial": round(one["overhead_ms_per_trial"], 3),
+            "repetitions": REPS,
             "overhead_ms_per_trial_at_100k": round(runs["celery_1w_100k"]["overhead_ms_per_trial"], 3),
             "evals_per_s_local_executor": round(runs["local_1w"]["evals_per_s"], 2),
             "overhead_ms_per_trial_local_executor": round(runs["local_1w"]["overhead_ms_per_trial"], 3),
-            "sim_ms_per_evaluation": round(one["sim_s"] / one["n"] * 1e3, 3),
             "runs": {k: {kk: round(vv, 4) for kk, vv in v.items()} for k, v in runs.items()},
         }
     )
@@ -235,8 +252,11 @@ def main() -> int:
         "evals_per_s_1_worker",
         "evals_per_s_2_workers",
         "scaling_efficiency",
-        "scaling_efficiency_sim_normalized",
+        "scaling_efficiency_per_rep",
         "pure_sim_scaling_efficiency",
+        "pure_sim_scaling_efficiency_per_rep",
+        "scaling_efficiency_vs_machine",
+        "scaling_efficiency_sim_normalized",
         "overhead_ms_per_trial",
         "overhead_ms_per_trial_at_100k",
         "evals_per_s_local_executor",

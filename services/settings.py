@@ -49,7 +49,13 @@ class Settings(BaseSettings):
     broker_url: str = Field("redis://127.0.0.1:6379/0", description="Celery broker (and result backend).")
     result_backend: str | None = Field(None, description="Celery result backend; defaults to the broker URL.")
     local_workers: int = Field(0, ge=0, le=256, description="Local pool size; 0 means one per core.")
-    chunk_size: int = Field(4, ge=1, le=1000, description="Candidates per executor task.")
+    chunk_size: int = Field(8, ge=1, le=1000, description="Largest number of candidates per executor task.")
+    fleet_processes: int = Field(
+        2,
+        ge=1,
+        le=4096,
+        description="Celery worker processes expected; sizes the tapered last chunks of a generation.",
+    )
     batch_deadline_s: float = Field(
         600.0, gt=0, le=86_400, description="A batch not back within this time is re-dispatched."
     )

@@ -21,7 +21,12 @@ def make_executor(settings: Settings, *, workers: int | None = None) -> Executor
     if settings.executor == "celery":
         from services.executors.celery_executor import CeleryExecutor
 
-        return CeleryExecutor(settings.broker_url, settings.backend_url, chunk_size=settings.chunk_size)
+        return CeleryExecutor(
+            settings.broker_url,
+            settings.backend_url,
+            chunk_size=settings.chunk_size,
+            parallelism=settings.fleet_processes,
+        )
     raise ValueError(f"executor: unknown executor {settings.executor!r}; use 'local' or 'celery'")
 
 

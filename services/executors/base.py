@@ -2,8 +2,9 @@
 
 Contract:
 - ``submit(scenario, items)`` queues candidates ``(trial_id, gains, seed)``,
-  split into chunks of ``chunk_size``, and returns ``{trial_id: task_id}``;
-  it never blocks on the evaluation itself.
+  split into chunks of at most ``chunk_size`` that taper towards the end of
+  the batch (``taper_sizes``), and returns ``{trial_id: task_id}``; it never
+  blocks on the evaluation itself.
 - ``poll(timeout)`` returns the outcomes that finished since the last call
   (waiting at most ``timeout`` seconds for the first one). An outcome is an
   evaluation dict (``Evaluation.to_dict()``) or an error string; a chunk that
@@ -37,20 +38,62 @@ class Outcome:
     worker: str | None = None
 
 
+def taper_sizes(n: int, chunk_size: int, parallelism: int) -> list[int]:
+    """Chunk sizes for ``n`` candidates: at most ``chunk_size``, shrinking towards the end.
+
+    Guided self-scheduling (Polychronopoulos & Kuck, 1987): each chunk takes the
+    remaining work divided by ``parallelism``, capped at ``chunk_size``. A generation
+    ends when its slowest worker does; with equal chunks the worker that draws the
+    last one leaves the others idle for up to a whole chunk (8 missions, ~0.25 s, up to
+    a sixth of a 64-candidate generation on two workers). Tapered, the last chunks hold
+    one or two missions, while the first ones stay large, so the number of tasks (each
+    costs a broker round trip) grows by only about log2(chunk_size). Workers take
+    chunks in queue order (FIFO, prefetch 1), big ones first.
+    """
+    if chunk_size < 1 or parallelism < 1:
+        raise ValueError("chunk_size and parallelism must be >= 1")
+    sizes: list[int] = []
+    left = n
+    while left > 0:
+        size = min(chunk_size, -(-left // parallelism))
+        sizes.append(size)
+        left -= size
+    return sizes
+
+
 class Executor(ABC):
-    """Runs evaluation chunks; see the module docstring for the contract."""
+    """Runs evaluation chunks; see the module docstring for the contract.
+
+    Args:
+        chunk_size: the largest number of candidates per task.
+        parallelism: how many tasks run at once (pool size, or the fleet's worker
+            processes); it sets where the chunks start to shrink (``taper_sizes``).
+        taper: False for equal chunks of ``chunk_size`` (one task per call when the
+            batch fits in one chunk).
+    """
 
     name: str = ""
 
-    def __init__(self, chunk_size: int = 4) -> None:
+    def __init__(self, chunk_size: int = 8, parallelism: int = 1, *, taper: bool = True) -> None:
         if chunk_size < 1:
             raise ValueError(f"chunk_size must be >= 1, got {chunk_size}")
+        if parallelism < 1:
+            raise ValueError(f"parallelism must be >= 1, got {parallelism}")
         self.chunk_size = chunk_size
+        self.parallelism = parallelism
+        self.taper = taper
 
     def chunks(self, items: Sequence[Item], chunk_size: int | None) -> list[list[Item]]:
-        """Split ``items`` into chunks of at most ``chunk_size`` (default ``self.chunk_size``)."""
-        size = chunk_size or self.chunk_size
-        return [list(items[i : i + size]) for i in range(0, len(items), size)]
+        """Split ``items`` into tapered chunks of at most ``chunk_size`` (default ``self.chunk_size``)."""
+        cap = chunk_size or self.chunk_size
+        if not self.taper:
+            return [list(items[i : i + cap]) for i in range(0, len(items), cap)]
+        out: list[list[Item]] = []
+        start = 0
+        for size in taper_sizes(len(items), cap, self.parallelism):
+            out.append(list(items[start : start + size]))
+            start += size
+        return out
 
     @abstractmethod
     def submit(

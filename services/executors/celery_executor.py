@@ -27,16 +27,27 @@ class CeleryExecutor(Executor):
     Args:
         broker_url: Redis URL of the broker.
         backend_url: result backend (default: the broker).
-        chunk_size: candidates per task.
+        chunk_size: the largest number of candidates per task.
         poll_step_s: sleep between result checks while waiting.
+        parallelism: worker processes expected in the fleet; it only sets where the
+            chunks of a generation start to shrink (``taper_sizes``), so a wrong guess
+            costs a little balance, never correctness.
+        taper: False for equal chunks (see ``Executor``).
     """
 
     name = "celery"
 
     def __init__(
-        self, broker_url: str, backend_url: str | None = None, chunk_size: int = 4, poll_step_s: float = 0.02
+        self,
+        broker_url: str,
+        backend_url: str | None = None,
+        chunk_size: int = 8,
+        poll_step_s: float = 0.02,
+        parallelism: int = 2,
+        *,
+        taper: bool = True,
     ) -> None:
-        super().__init__(chunk_size)
+        super().__init__(chunk_size, parallelism=parallelism, taper=taper)
         from worker.app import QUEUE, TASK_NAME, make_app
 
         self.app = make_app(broker_url, backend_url)

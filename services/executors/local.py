@@ -52,15 +52,18 @@ class LocalExecutor(Executor):
 
     Args:
         workers: pool size; 0 or None means ``os.cpu_count()``.
-        chunk_size: candidates per task.
+        chunk_size: the largest number of candidates per task (chunks taper; ``taper_sizes``).
+        taper: False for equal chunks (see ``Executor``).
         eager: start (and warm) the processes at once instead of on the first submit.
     """
 
     name = "local"
 
-    def __init__(self, workers: int | None = None, chunk_size: int = 4, *, eager: bool = True) -> None:
-        super().__init__(chunk_size)
+    def __init__(
+        self, workers: int | None = None, chunk_size: int = 8, *, eager: bool = True, taper: bool = True
+    ) -> None:
         self.workers = workers or os.cpu_count() or 1
+        super().__init__(chunk_size, parallelism=self.workers, taper=taper)
         self._pool: ProcessPoolExecutor | None = None
         self._futures: dict[Future[Any], tuple[str, list[int]]] = {}
         if eager:

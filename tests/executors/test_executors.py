@@ -44,7 +44,8 @@ def _direct() -> list[dict]:
 
 def test_local_pool_matches_a_direct_call_bit_for_bit(local_pool: LocalExecutor) -> None:
     assigned = local_pool.submit(_scenario(), _items(), chunk_size=2)
-    assert len(set(assigned.values())) == 3  # 5 candidates in chunks of 2
+    assert local_pool.parallelism == 2
+    assert len(set(assigned.values())) == 3  # 5 candidates, 2 workers: chunks 2, 2, 1
     got = _collect(local_pool, 5)
     expected = _direct()
     for i in range(5):

@@ -72,7 +72,7 @@ def test_worker_drains_on_sigterm(redis_url: str, tmp_path) -> None:  # type: ig
     )
     try:
         assert wait_for(lambda: log.exists() and b"ready." in log.read_bytes(), 60, 0.1), log.read_text()
-        ex = CeleryExecutor(redis_url, chunk_size=40)
+        ex = CeleryExecutor(redis_url, chunk_size=40, taper=False)  # one batch of 40
         g = [float(v) for v in named_gains("manual")]
         assigned = ex.submit(Scenario.default().to_dict(), [(i, g, i) for i in range(40)])  # ~2 s of flights
         task_id = assigned[0]
