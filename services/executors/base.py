@@ -9,6 +9,11 @@ Contract:
   (waiting at most ``timeout`` seconds for the first one). An outcome is an
   evaluation dict (``Evaluation.to_dict()``) or an error string; a chunk that
   raised yields one error outcome per trial in it.
+- ``adopt(tasks)`` takes over tasks another scheduler process sent (their ids
+  come from the trials table) and reports their outcomes like its own; it
+  returns the ids it could find still queued, running or finished. A restarted
+  scheduler thus collects a generation that kept running without it instead of
+  sending it again. Executors whose work dies with their process adopt nothing.
 - An executor may lose work (a worker killed, a broker restarted): it then
   simply never reports it. The scheduler owns deadlines and retries, so
   executors stay stateless and an outcome may also arrive twice or late.
@@ -104,6 +109,13 @@ class Executor(ABC):
     @abstractmethod
     def poll(self, timeout: float) -> list[Outcome]:
         """Outcomes finished since the last call, waiting up to ``timeout`` s for the first."""
+
+    def adopt(self, tasks: dict[str, list[int]]) -> set[str]:
+        """Track tasks sent by an earlier process (task id -> its trial ids); return those found.
+
+        The default finds none: a process pool's work dies with the scheduler that owned it.
+        """
+        return set()
 
     @abstractmethod
     def forget(self, task_ids: Sequence[str] | None = None) -> None:

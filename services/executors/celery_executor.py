@@ -83,6 +83,52 @@ class CeleryExecutor(Executor):
             assigned.update(dict.fromkeys(ids, task_id))
         return assigned
 
+    def adopt(self, tasks: dict[str, list[int]]) -> set[str]:
+        """Take over tasks an earlier scheduler sent, if the broker or backend still knows them.
+
+        A task is known if its message waits in the queue, is held (unacknowledged) by a
+        worker, or has a state in the result backend (STARTED, SUCCESS, FAILURE). An unknown
+        id (never sent, or lost with a Redis restart) is not adopted, so the caller sends it
+        again at once instead of waiting out its deadline.
+        """
+        if not tasks:
+            return set()
+        try:
+            known = self._known_task_ids(list(tasks))
+        except Exception as exc:  # Redis unreachable: adopt nothing, the caller re-dispatches
+            log.warning("cannot look up earlier tasks: %s", exc)
+            return set()
+        for task_id in known:
+            self._pending[task_id] = (self.app.AsyncResult(task_id), list(tasks[task_id]))
+        return known
+
+    def _known_task_ids(self, task_ids: list[str]) -> set[str]:
+        """The ids among ``task_ids`` that are queued, unacknowledged or have a stored state."""
+        import json
+
+        import redis
+
+        backend = self.app.backend
+        values = backend.client.mget([backend.get_key_for_task(t) for t in task_ids])
+        known = {t for t, v in zip(task_ids, values, strict=True) if v}
+        wanted = set(task_ids) - known
+        if wanted:
+            client = redis.Redis.from_url(self.app.conf.broker_url)
+            try:
+                # kombu keeps a queue as Redis lists (one per priority step) and the messages
+                # workers hold in the hash "unacked"; both store the message JSON.
+                keys = [self._queue] + [f"{self._queue}\x06\x16{p}" for p in (3, 6, 9)]
+                raw = [m for key in keys for m in client.lrange(key, 0, -1)]
+                raw += [json.loads(v)[0] for v in client.hvals("unacked")]
+                for message in raw:
+                    body = json.loads(message) if isinstance(message, (bytes, str)) else message
+                    task_id = body.get("headers", {}).get("id")
+                    if task_id in wanted:
+                        known.add(task_id)
+            finally:
+                client.close()
+        return known
+
     def poll(self, timeout: float) -> list[Outcome]:
         end = time.monotonic() + max(timeout, 0.0)
         while True:

@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from sqlalchemy import insert, select
+from sqlalchemy import insert, select, update
 
 from services.executors.base import Executor, Outcome
 from services.store.db import Store, StoreError, StoreUnavailable
@@ -92,6 +92,10 @@ class _Slot:
     last_error: str | None = None
     final: bool = False
     retry_alone: bool = False
+    sent_as: str | None = None
+    """On resume: the task an earlier scheduler sent this trial in (``trials.task_id``)."""
+    sent_until: dt.datetime | None = None
+    """On resume: that dispatch's deadline (``trials.deadline_at``)."""
 
 
 @dataclass
@@ -322,9 +326,36 @@ class Scheduler:
                 slots = [self._slot(t) for t in rows]
         if fresh:
             self._submit(ctx, slots)
-        else:  # resumed mid-generation: re-collect what is final, re-dispatch the rest
-            self._dispatch(ctx, [sl for sl in slots if not sl.final])
+        else:  # resumed mid-generation: keep what is final, adopt what still runs, re-send the rest
+            waiting = [sl for sl in slots if not sl.final]
+            adopted = self._adopt(ctx, waiting)
+            self._dispatch(ctx, [sl for sl in waiting if sl.trial_id not in adopted])
         return self._evaluate(ctx, slots)
+
+    def _adopt(self, ctx: _Ctx, slots: list[_Slot]) -> set[int]:
+        """Hand the executor the tasks an earlier scheduler sent and that have time left.
+
+        A scheduler that died (or lost its database) leaves its last generation queued or
+        running on the workers; collecting those results instead of sending the trials again
+        saves up to a generation of work per restart and keeps the fleet free of duplicates.
+        Returns the trial ids adopted; their deadlines are the stored ones.
+        """
+        now = utcnow()
+        tasks: dict[str, list[_Slot]] = {}
+        for sl in slots:
+            if sl.sent_as and sl.sent_until is not None and sl.sent_until > now:
+                tasks.setdefault(sl.sent_as, []).append(sl)
+        found = self.executor.adopt({t: [sl.trial_id for sl in group] for t, group in tasks.items()})
+        adopted: set[int] = set()
+        for task_id in found:
+            for sl in tasks[task_id]:
+                sl.task_id = task_id
+                sl.deadline = time.monotonic() + (sl.sent_until - now).total_seconds()  # type: ignore[operator]
+                adopted.add(sl.trial_id)
+        if adopted:
+            log.info("study %s: adopted %d trials in %d tasks of an earlier scheduler",
+                     ctx.study_id, len(adopted), len(found))
+        return adopted
 
     def _control(self, s: Any, study: Study, ctx: _Ctx) -> str | None:
         """React to pause, cancel or a stop request (inside a fenced transaction)."""
@@ -406,6 +437,8 @@ class Scheduler:
             final=t.status in FINAL_TRIAL_STATUSES,
             last_error=t.error,
             retry_alone=t.failures > 0,
+            sent_as=t.task_id if t.status == "running" else None,
+            sent_until=t.deadline_at if t.status == "running" else None,
         )
 
     def _ask(self, s: Any, study: Study, ctx: _Ctx, n: int) -> list[_Slot]:
@@ -487,6 +520,29 @@ class Scheduler:
         for sl in slots:
             sl.task_id = assigned[sl.trial_id]
             sl.deadline = deadline
+        self._record_tasks(ctx, slots)
+
+    def _record_tasks(self, ctx: _Ctx, slots: list[_Slot]) -> None:
+        """Store which task carries each trial, so that a successor can adopt the task.
+
+        Written after sending (a crash before this line leaves no id, and the successor
+        simply sends the trials again), one UPDATE per task, fenced.
+        """
+        by_task: dict[str, list[int]] = {}
+        for sl in slots:
+            if sl.task_id is not None:
+                by_task.setdefault(sl.task_id, []).append(sl.trial_id)
+        if not by_task:
+            return
+        with self.store.transaction(write=True) as s:
+            self._fence(s, ctx)
+            for task_id, ids in by_task.items():
+                s.execute(
+                    update(Trial)
+                    .where(Trial.id.in_(ids), Trial.status == "running")
+                    .values(task_id=task_id)
+                    .execution_options(synchronize_session=False)
+                )
 
     def _evaluate(self, ctx: _Ctx, slots: list[_Slot]) -> str | None:
         """Wait until every slot of the generation is final; None, or a stop reason."""

@@ -103,3 +103,25 @@ def test_local_pool_recovers_from_a_killed_process() -> None:
             ex.submit(_scenario(), deadline_items)
             out = _collect(ex, 5)
         assert all(o.evaluation is not None for o in out.values())
+
+
+@pytest.mark.integration
+def test_celery_adopts_only_tasks_the_broker_still_knows(redis_url: str, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from services.executors.celery_executor import CeleryExecutor
+
+    # Sent while no worker runs: the message waits in the queue. A second executor (a
+    # restarted scheduler) adopts it by id and receives its outcome once a worker starts;
+    # an id that was never sent is not adopted.
+    sender = CeleryExecutor(redis_url, chunk_size=5, taper=False)
+    assigned = sender.submit(_scenario(), _items())
+    task_id = assigned[0]
+    sender.forget()
+    sender.close()
+    heir = CeleryExecutor(redis_url)
+    assert heir.adopt({"never-sent": [99], task_id: list(range(5))}) == {task_id}
+    assert heir.outstanding == 1
+    with celery_workers(redis_url, 1, log_dir=tmp_path):
+        got = _collect(heir, 5)
+    assert sorted(got) == list(range(5))
+    assert all(o.evaluation is not None and o.task_id == task_id for o in got.values())
+    heir.close()

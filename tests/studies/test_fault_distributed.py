@@ -233,3 +233,44 @@ def test_stop_leaves_servers_running() -> None:
 
 
 _ = stop  # re-exported helper kept for interactive debugging
+
+
+@pytest.mark.fault
+def test_restarted_scheduler_adopts_the_generation_in_flight(  # type: ignore[no-untyped-def]
+    pg_url: str, redis_url: str, tmp_path: Path, local_pool
+) -> None:
+    # A real `hushtune scheduler` on Celery is SIGKILLed mid-generation; its batches stay queued
+    # or running on the worker. The next scheduler adopts them (their ids are in the trials
+    # table) instead of sending them again: no trial is dispatched twice, and the trials equal
+    # an uninterrupted run's.
+    n, batch = 48, 24
+    store = Store(pg_url)
+    with store.transaction(write=True) as s:
+        sid = create_study(s, _spec("adopt", n=n, batch=batch)).id
+        ref = create_study(s, _spec("adopt-reference", n=n, batch=batch)).id
+    assert Scheduler(store, local_pool).drive(ref) == "completed"
+    env = python_env(HUSHTUNE_LEASE_TTL_S="1.5", HUSHTUNE_POLL_INTERVAL_S="0.2")
+    args = ("scheduler", "--db", pg_url, "--executor", "celery", "--broker", redis_url,
+            "--chunk-size", "3", "--study", str(sid), "--until-idle")
+    with celery_workers(redis_url, 1, log_dir=tmp_path):
+        first = hushtune(*args, env=env, log=tmp_path / "first.log")
+        try:
+            assert wait_for(lambda: 3 <= _progress(store, sid) < batch - 6, timeout=90, step=0.01)
+            kill9(first)
+        finally:
+            stop(first)
+        assert _progress(store, sid) < batch, "the kill came too late to leave work in flight"
+        second = hushtune(*args, env=env, log=tmp_path / "second.log")
+        try:
+            assert second.wait(timeout=120) == 0, (tmp_path / "second.log").read_text()[-3000:]
+        finally:
+            stop(second)
+    trials = _check_exact(store, sid, n)
+    log = (tmp_path / "second.log").read_text()
+    assert "adopted" in log, log[-3000:]
+    assert max(t.attempts for t in trials) == 1, "a trial was sent again although its task survived"
+    with store.transaction() as s:
+        want = [(t.number, t.gains, t.cost) for t in
+                s.scalars(select(Trial).where(Trial.study_id == ref).order_by(Trial.number))]
+    assert [(t.number, t.gains, t.cost) for t in trials] == want
+    store.dispose()
