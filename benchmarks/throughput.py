@@ -52,11 +52,11 @@ from services.studies.service import create_study  # noqa: E402
 from services.studies.testing import celery_workers  # noqa: E402
 
 BROKER = "redis://127.0.0.1:6379/12"
-N = int(os.environ.get("BENCH_N", 384))  # evaluations per measured study
+N = int(os.environ.get("BENCH_N", 768))  # evaluations per measured study (12 generations of 64)
 BATCH = int(os.environ.get("BENCH_BATCH", 64))  # candidates per generation
 CHUNK = int(os.environ.get("BENCH_CHUNK", 8))  # candidates per Celery task / pool task
 PREFILL = 100_000
-REPS = int(os.environ.get("BENCH_REPS", 4))
+REPS = int(os.environ.get("BENCH_REPS", 3))
 
 
 def _spec(name: str, n: int) -> dict[str, Any]:
