@@ -78,6 +78,8 @@ class Executor(ABC):
     """
 
     name: str = ""
+    adopts: bool = False
+    """Whether ``adopt`` can find another process's tasks (so their ids are worth storing)."""
 
     def __init__(self, chunk_size: int = 8, parallelism: int = 1, *, taper: bool = True) -> None:
         if chunk_size < 1:

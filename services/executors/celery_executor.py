@@ -36,6 +36,7 @@ class CeleryExecutor(Executor):
     """
 
     name = "celery"
+    adopts = True
 
     def __init__(
         self,

@@ -340,6 +340,8 @@ class Scheduler:
         saves up to a generation of work per restart and keeps the fleet free of duplicates.
         Returns the trial ids adopted; their deadlines are the stored ones.
         """
+        if not self.executor.adopts:
+            return set()
         now = utcnow()
         tasks: dict[str, list[_Slot]] = {}
         for sl in slots:
@@ -445,8 +447,8 @@ class Scheduler:
         """Ask ``n`` candidates and write them with the optimizer state (same transaction).
 
         One multi-row INSERT ... RETURNING, not ``n`` ORM objects: the ask sits on the
-        critical path between two generations, when every worker is idle (48 ms -> a few ms
-        for 64 trials on PostgreSQL).
+        critical path between two generations, when every worker is idle (the whole ask of
+        64 trials on PostgreSQL took 47 ms with ORM objects, 16-20 ms this way).
         """
         X = np.asarray(ctx.optimizer.ask(n), dtype=np.float64)
         if X.shape != (n, N_GAINS) or not np.isfinite(X).all():
@@ -526,8 +528,11 @@ class Scheduler:
         """Store which task carries each trial, so that a successor can adopt the task.
 
         Written after sending (a crash before this line leaves no id, and the successor
-        simply sends the trials again), one UPDATE per task, fenced.
+        simply sends the trials again), one UPDATE per task, fenced; skipped for executors
+        that cannot adopt (the local pool's work dies with its scheduler).
         """
+        if not self.executor.adopts:
+            return
         by_task: dict[str, list[int]] = {}
         for sl in slots:
             if sl.task_id is not None:
