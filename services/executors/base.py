@@ -49,8 +49,8 @@ def taper_sizes(n: int, chunk_size: int, parallelism: int) -> list[int]:
     Guided self-scheduling (Polychronopoulos & Kuck, 1987): each chunk takes the
     remaining work divided by ``parallelism``, capped at ``chunk_size``. A generation
     ends when its slowest worker does; with equal chunks the worker that draws the
-    last one leaves the others idle for up to a whole chunk (8 missions, ~0.25 s, up to
-    a sixth of a 64-candidate generation on two workers). Tapered, the last chunks hold
+    last one leaves the others idle for up to a whole chunk (8 missions, ~0.2 s, about
+    a quarter of a 64-candidate generation on two workers). Tapered, the last chunks hold
     one or two missions, while the first ones stay large, so the number of tasks (each
     costs a broker round trip) grows by only about log2(chunk_size). Workers take
     chunks in queue order (FIFO, prefetch 1), big ones first.
@@ -93,11 +93,14 @@ class Executor(ABC):
     def chunks(self, items: Sequence[Item], chunk_size: int | None) -> list[list[Item]]:
         """Split ``items`` into tapered chunks of at most ``chunk_size`` (default ``self.chunk_size``)."""
         cap = chunk_size or self.chunk_size
-        if not self.taper:
-            return [list(items[i : i + cap]) for i in range(0, len(items), cap)]
+        n = len(items)
+        if self.taper:
+            sizes = taper_sizes(n, cap, self.parallelism)
+        else:
+            sizes = [min(cap, n - i) for i in range(0, n, cap)]
         out: list[list[Item]] = []
         start = 0
-        for size in taper_sizes(len(items), cap, self.parallelism):
+        for size in sizes:
             out.append(list(items[start : start + size]))
             start += size
         return out
