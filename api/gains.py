@@ -4,15 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-# NOTE: the order of `sim.gains.GAIN_NAMES` (pos, alt, att, hsp, vsp), repeated here so that
-# importing the API schemas does not import the simulator; tests/api check the two agree.
-GAIN_NAMES: tuple[str, ...] = (
-    "kp_pos", "ki_pos", "kd_pos",
-    "kp_alt", "ki_alt", "kd_alt",
-    "kp_att", "ki_att", "kd_att",
-    "kp_hsp", "ki_hsp", "kd_hsp",
-    "kp_vsp", "ki_vsp", "kd_vsp",
-)  # fmt: skip
+from hushtune.names import GAIN_NAMES
 
 
 def to_named(gains: Sequence[float]) -> dict[str, float]:

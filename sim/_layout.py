@@ -6,6 +6,8 @@ the kernels in ``sim._kernel`` and the component modules read them by name.
 
 from __future__ import annotations
 
+from hushtune.names import ABORT_NAMES, TERM_NAMES
+
 # --- rigid-body state x[12] (world position/velocity, Euler angles, body rates) ---
 X, Y, Z, VX, VY, VZ, ROLL, PITCH, YAW, P, Q, R = range(12)
 N_STATE = 12
@@ -53,7 +55,7 @@ N_TERMS = 9
  M_VINF_CLAMPED, M_STEPS) = range(9)
 N_METRICS = 9
 
-# --- abort codes (0 = none); names in ABORT_NAMES ---
+# --- abort codes (0 = none); names in hushtune.names.ABORT_NAMES, indexed by code ---
 ABORT_NONE = 0
 ABORT_INVALID_GAINS = 1
 ABORT_NON_FINITE = 2
@@ -62,19 +64,12 @@ ABORT_ALTITUDE = 4
 ABORT_DISTANCE = 5
 ABORT_NO_MOVEMENT = 6
 ABORT_NO_PROGRESS = 7
-ABORT_NAMES = (
-    None,
-    "invalid_gains",
-    "non_finite_state",
-    "attitude_divergence",
-    "altitude_divergence",
-    "distance_divergence",
-    "no_movement",
-    "no_progress_first_waypoint",
-)
 
 # --- trace columns rec[n_steps, N_REC] ---
 (REC_T, REC_X, REC_Y, REC_Z, REC_VX, REC_VY, REC_VZ, REC_ROLL, REC_PITCH, REC_YAW, REC_P, REC_Q, REC_R,
  REC_RPM1, REC_RPM2, REC_RPM3, REC_RPM4, REC_THRUST, REC_POWER, REC_SWL, REC_WX, REC_WY, REC_WZ,
  REC_WP) = range(24)
 N_REC = 24
+
+assert len(ABORT_NAMES) == ABORT_NO_PROGRESS + 1
+assert len(TERM_NAMES) == N_TERMS

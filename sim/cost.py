@@ -28,17 +28,13 @@ from pathlib import Path
 
 import numpy as np
 
+from hushtune.names import TERM_NAMES
 from sim._layout import (
-    N_TERMS,
     T_COMPLETION,
     T_FINAL_DISTANCE,
     T_NO_MOVEMENT,
 )
 from sim.params import CostWeights
-
-TERM_NAMES = ("mission_time", "final_distance", "attitude_oscillation", "thrust_oscillation", "completion",
-              "overshoot", "power", "noise", "no_movement")
-assert len(TERM_NAMES) == N_TERMS
 
 #: Contributions the manual baseline gets after calibration (paper's configuration, physics.md).
 #: mission_time, final_distance and completion keep weight 1 (time ~80 s is the paper's value as

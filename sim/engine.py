@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from hushtune.names import METRIC_NAMES
 from sim import _kernel
 from sim._layout import (
     ABORT_NAMES,
@@ -116,8 +117,6 @@ from sim.params import KNOT_M_S, Scenario
 #: kernel at once (e.g. an API server answering two replays); calls are serialized per process.
 _KERNEL_LOCK = threading.Lock()
 
-METRIC_NAMES = ("mission_time_s", "waypoints_reached", "n_waypoints", "final_distance_m", "mean_power_w",
-                "peak_power_w", "mean_swl_db", "peak_swl_db", "vinf_clamped_steps")
 
 
 @dataclass(frozen=True)
@@ -129,7 +128,7 @@ class Evaluation:
         terms: weighted contribution per ``TERM_NAMES`` entry (sums to ``cost``).
         raw: unweighted terms, same keys.
         metrics: ``METRIC_NAMES`` -> value (times in s, distances in m, power in W, SWL in dB).
-        abort_reason: ``None`` or a name from ``sim._layout.ABORT_NAMES``.
+        abort_reason: ``None`` or a name from ``hushtune.names.ABORT_NAMES``.
         seed: the seed the gusts were drawn with.
         wall_time_s: wall time of this candidate's share of the batch [s].
     """

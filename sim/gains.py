@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
-LOOPS = ("pos", "alt", "att", "hsp", "vsp")
-GAIN_NAMES = tuple(f"{k}_{loop}" for loop in LOOPS for k in ("kp", "ki", "kd"))
-N_GAINS = len(GAIN_NAMES)
+from hushtune.names import GAIN_LOOPS, GAIN_NAMES, N_GAINS
+
+LOOPS = GAIN_LOOPS
 
 #: Named sets and the JSON key they come from.
 _NAMED_KEYS = {

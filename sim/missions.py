@@ -14,11 +14,12 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-#: Bounds a user-defined mission must respect (issue 3, Missions).
-MAX_WAYPOINTS = 1000
+from hushtune.names import MAX_CRUISE_SPEED_M_S, MAX_WAYPOINTS
+
+#: Bounds a user-defined mission must respect (issue 3, Missions); the waypoint and speed caps are
+#: shared names (``hushtune.names``).
 MAX_COORDINATE_M = 10_000.0
 MAX_ALTITUDE_M = 1000.0
-MAX_CRUISE_SPEED_M_S = 50.0
 
 Waypoint = tuple[float, float, float, float | None]
 

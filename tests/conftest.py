@@ -12,7 +12,10 @@ from services.executors.local import LocalExecutor
 from services.store import Store
 from services.store.testing import fresh_postgres_url, migrated_store, postgres_available
 
-REDIS_TEST_URL = "redis://127.0.0.1:6379/11"
+#: The Redis database the Celery tests use and flush; HUSHTUNE_TEST_REDIS_DB lets two checkouts
+#: run their suites at once without flushing each other's queues.
+REDIS_TEST_DB = os.environ.get("HUSHTUNE_TEST_REDIS_DB", "11")
+REDIS_TEST_URL = f"redis://127.0.0.1:6379/{REDIS_TEST_DB}"
 
 
 @pytest.fixture
@@ -54,7 +57,7 @@ def redis_alive() -> bool:
 def redis_url() -> str:
     if not redis_alive():
         pytest.skip("Redis is not running on 127.0.0.1:6379")
-    subprocess.run(["redis-cli", "-n", "11", "flushdb"], capture_output=True, check=True)
+    subprocess.run(["redis-cli", "-n", REDIS_TEST_DB, "flushdb"], capture_output=True, check=True)
     return REDIS_TEST_URL
 
 

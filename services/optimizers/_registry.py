@@ -11,10 +11,9 @@ from typing import Any
 
 import numpy as np
 
+from hushtune.names import ALGORITHMS
 from services.optimizers._base import Optimizer
 from services.optimizers.box import parse_bounds
-
-ALGORITHMS: tuple[str, ...] = ("random", "ga", "pso", "gwo", "bo", "cmaes", "sac", "td3")
 
 _MODULES: dict[str, tuple[str, str]] = {
     "random": ("services.optimizers.random_search", "RandomSearch"),

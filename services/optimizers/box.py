@@ -26,11 +26,8 @@ from typing import Any
 
 import numpy as np
 
+from hushtune.names import GAIN_NAMES
 from services.optimizers._codec import decode_array, encode_array
-
-GAIN_NAMES: tuple[str, ...] = tuple(
-    f"{k}_{loop}" for loop in ("pos", "alt", "att", "hsp", "vsp") for k in ("kp", "ki", "kd")
-)
 
 #: Paper test cases 2-3 ("bounded"), per gain in GAIN_NAMES order.
 BOUNDED_LOWER: tuple[float, ...] = (1e-4, 0, 0, 0, 0, 0, 0, 1e-4, 0, 1e-4, 0, 0, 0, 1e-6, 1e-6)

@@ -5,9 +5,8 @@ Contract:
   must agree (checked by ``tests/store/test_migrations.py`` on SQLite and
   PostgreSQL). Add a column here, then a migration.
 - Every cost term of Eq. 17 is its own float column on ``trials`` and
-  ``controller_evaluations``, named exactly as ``sim.cost.TERM_NAMES``
-  (hard-coded in ``TERM_NAMES`` below, because the store must not import the
-  simulator; a test checks that the two agree). The columns hold the WEIGHTED
+  ``controller_evaluations``, named exactly as ``hushtune.names.TERM_NAMES``
+  (the columns are generated from that tuple). The columns hold the WEIGHTED
   contribution; unweighted values live in the JSON ``raw_terms``.
 - A trial is identified by ``(study_id, number)``; a finished trial
   (``complete`` or ``failed``) is final and is never overwritten.
@@ -37,37 +36,21 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
-TERM_NAMES: tuple[str, ...] = (
-    "mission_time",
-    "final_distance",
-    "attitude_oscillation",
-    "thrust_oscillation",
-    "completion",
-    "overshoot",
-    "power",
-    "noise",
-    "no_movement",
+from hushtune.names import (
+    FINAL_STUDY_STATUSES,
+    FINAL_TRIAL_STATUSES,
+    METRIC_NAMES,
+    RUNNABLE_STUDY_STATUSES,
+    TERM_NAMES,
+    StudyStatus,
+    TrialStatus,
 )
-"""The cost terms of Eq. 17, in the order of ``sim.cost.TERM_NAMES``."""
 
-METRIC_NAMES: tuple[str, ...] = (
-    "mission_time_s",
-    "waypoints_reached",
-    "n_waypoints",
-    "final_distance_m",
-    "mean_power_w",
-    "peak_power_w",
-    "mean_swl_db",
-    "peak_swl_db",
-    "vinf_clamped_steps",
-)
-"""Summary metrics of ``sim.engine.Evaluation.metrics`` stored as columns."""
+__all__ = ["FINAL_STUDY_STATUSES", "FINAL_TRIAL_STATUSES", "METRIC_NAMES", "TERM_NAMES"]
 
-STUDY_STATUSES: tuple[str, ...] = ("queued", "running", "paused", "completed", "failed", "cancelled")
-RUNNABLE_STATUSES: tuple[str, ...] = ("queued", "running")
-FINAL_STUDY_STATUSES: tuple[str, ...] = ("completed", "failed", "cancelled")
-TRIAL_STATUSES: tuple[str, ...] = ("pending", "running", "complete", "failed")
-FINAL_TRIAL_STATUSES: tuple[str, ...] = ("complete", "failed")
+STUDY_STATUSES: tuple[str, ...] = tuple(StudyStatus)
+RUNNABLE_STATUSES = RUNNABLE_STUDY_STATUSES
+TRIAL_STATUSES: tuple[str, ...] = tuple(TrialStatus)
 
 # Stable constraint names so Alembic (and SQLite batch mode) can refer to them.
 NAMING_CONVENTION = {
@@ -201,6 +184,9 @@ class Study(Base):
     best_cost: Mapped[float | None] = mapped_column(Double)
     best_controller_id: Mapped[int | None] = mapped_column(Integer)
     warm_start_gains: Mapped[list[float] | None] = mapped_column(JSON)
+    # The baseline: {"source", "gains", "seed", "evaluation"}, written once by the scheduler when the
+    # study first runs (migration 0002 says what each key holds); never changed afterwards.
+    baseline: Mapped[dict[str, Any] | None] = mapped_column(JSON)
     created_at: Mapped[dt.datetime] = mapped_column(UTCDateTime, default=utcnow)
     started_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime)
     updated_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime, default=utcnow, onupdate=utcnow)

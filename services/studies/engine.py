@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 from sqlalchemy import insert, select, update
 
+from hushtune.names import N_GAINS
 from services.executors.base import Executor, Outcome
 from services.store.db import Store, StoreError, StoreUnavailable
 from services.store.models import FINAL_TRIAL_STATUSES, Study, Trial, utcnow
@@ -49,8 +50,6 @@ from services.studies.records import complete_trial, fail_trial, store_best_cont
 from services.studies.spec import StudySpec, parse_spec
 
 log = logging.getLogger(__name__)
-
-N_GAINS = 15
 
 
 def trial_seed(study_seed: int, number: int, seeding: str) -> int:

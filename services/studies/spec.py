@@ -30,17 +30,11 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from services.store.models import TERM_NAMES
+from hushtune.names import ALGORITHMS, MAX_WAYPOINTS, N_GAINS, TERM_NAMES
 
-ALGORITHMS: tuple[str, ...] = ("random", "ga", "pso", "gwo", "bo", "cmaes", "sac", "td3")
-"""Mirror of ``services.optimizers.ALGORITHMS`` (a test checks they agree)."""
-
-N_GAINS = 15
 MAX_EVALUATIONS = 1_000_000
 MAX_ACTIVE_SECONDS = 30 * 86_400.0
 MAX_BATCH_SIZE = 1024
-MAX_WAYPOINTS = 1000
-"""Mirror of ``sim.missions.MAX_WAYPOINTS`` (a test checks they agree)."""
 MAX_COORDINATE_M = 10_000.0
 MAX_GAIN = 1e6
 MAX_SETTINGS_ITEMS = 64

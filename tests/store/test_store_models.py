@@ -1,4 +1,4 @@
-"""The store's hard-coded names agree with the simulator, and outcomes map to columns faithfully."""
+"""Every cost term and metric has its column, and outcomes map to columns faithfully."""
 
 from __future__ import annotations
 
@@ -11,10 +11,7 @@ from services.store.models import METRIC_NAMES, TERM_NAMES, Controller, Controll
 from services.studies.records import complete_trial, evaluation_columns, fail_trial
 
 
-def test_term_names_match_the_simulator() -> None:
-    import sim.cost
-
-    assert tuple(sim.cost.TERM_NAMES) == TERM_NAMES
+def test_every_term_and_metric_has_a_column() -> None:
     for model in (Trial, ControllerEvaluation):
         columns = set(inspect(model).columns.keys())
         assert set(TERM_NAMES) <= columns and set(METRIC_NAMES) <= columns

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from services.studies.spec import ALGORITHMS, MAX_BATCH_SIZE, MAX_EVALUATIONS, MAX_WAYPOINTS, parse_spec
+from services.studies.spec import MAX_BATCH_SIZE, MAX_EVALUATIONS, MAX_WAYPOINTS, parse_spec
 
 MINIMAL = {
     "name": "demo",
@@ -15,16 +15,7 @@ MINIMAL = {
 }
 
 
-def test_algorithms_mirror_the_optimizers() -> None:
-    import services.optimizers
-
-    assert ALGORITHMS == services.optimizers.ALGORITHMS
-
-
-def test_waypoint_cap_matches_the_simulator() -> None:
-    import sim.missions
-
-    assert MAX_WAYPOINTS == sim.missions.MAX_WAYPOINTS
+def test_waypoint_cap_is_enforced_at_the_cap() -> None:
     wp = {"x": 1.0, "y": 1.0, "z": 5.0}
     base = {"name": "w", "algorithm": "gwo", "budget": {"max_evaluations": 30}}
     parse_spec({**base, "mission": [wp] * MAX_WAYPOINTS})

@@ -84,13 +84,6 @@ def test_docs_page_loads_only_local_files(client: TestClient) -> None:
     assert client.get("/docs/static/index.html").status_code == 404
 
 
-def test_gain_names_match_the_simulator() -> None:
-    from api.gains import GAIN_NAMES
-    from sim.gains import GAIN_NAMES as SIM
-
-    assert GAIN_NAMES == SIM
-
-
 READ_ROUTES = [
     "/api/v1/studies",
     "/api/v1/studies/1",

@@ -1,0 +1,1 @@
+"""hushtune: the names and the error family every layer shares (no dependencies)."""

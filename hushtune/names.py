@@ -1,0 +1,126 @@
+"""Every name that more than one layer uses, defined once (and importing nothing).
+
+The simulator, the optimizers, the store, the worker, the API and the CLI all speak of the
+same 15 gains, 9 cost terms of paper Eq. 17, summary metrics, abort reasons, algorithms and
+statuses. They import them from here, so that no layer mirrors another's list and no test has to
+keep copies in step. Order matters where a tuple is an array layout: ``GAIN_NAMES`` is the column
+order of every gain vector, ``TERM_NAMES`` the order of the kernel's cost accumulators
+(``sim._layout.T_*``), ``ABORT_NAMES`` the kernel's abort codes (index = code, 0 = none).
+
+Statuses are ``StrEnum`` members: they compare equal to their string value, so database
+columns and JSON keep plain strings while code names them once.
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+
+# --- gains (paper Section 2.2, shared/data/gains_and_bounds.json) ---------------------------
+GAIN_LOOPS: tuple[str, ...] = ("pos", "alt", "att", "hsp", "vsp")
+"""The five optimized loops, outer to inner: position, altitude, attitude, horizontal and vertical speed."""
+GAIN_TERMS: tuple[str, ...] = ("kp", "ki", "kd")
+GAIN_NAMES: tuple[str, ...] = tuple(f"{k}_{loop}" for loop in GAIN_LOOPS for k in GAIN_TERMS)
+"""The 15 gains in vector order: ``kp_pos, ki_pos, kd_pos, kp_alt, ..., kd_vsp``."""
+N_GAINS: int = len(GAIN_NAMES)
+
+# --- cost (paper Eq. 17, Table 3) -------------------------------------------------------------
+TERM_NAMES: tuple[str, ...] = (
+    "mission_time",
+    "final_distance",
+    "attitude_oscillation",
+    "thrust_oscillation",
+    "completion",
+    "overshoot",
+    "power",
+    "noise",
+    "no_movement",
+)
+"""The cost terms of Eq. 17 in kernel accumulator order; stored weighted, one column each."""
+
+METRIC_NAMES: tuple[str, ...] = (
+    "mission_time_s",
+    "waypoints_reached",
+    "n_waypoints",
+    "final_distance_m",
+    "mean_power_w",
+    "peak_power_w",
+    "mean_swl_db",
+    "peak_swl_db",
+    "vinf_clamped_steps",
+)
+"""Summary metrics of an evaluation (s, count, count, m, W, W, dB, dB, count)."""
+
+INTEGER_METRICS: tuple[str, ...] = ("waypoints_reached", "n_waypoints", "vinf_clamped_steps")
+"""The metrics that are counts (rounded when averaged over seeds)."""
+
+ABORT_NAMES: tuple[str | None, ...] = (
+    None,
+    "invalid_gains",
+    "non_finite_state",
+    "attitude_divergence",
+    "altitude_divergence",
+    "distance_divergence",
+    "no_movement",
+    "no_progress_first_waypoint",
+)
+"""Why a flight stopped early, indexed by the kernel's abort code (0: it did not)."""
+
+# --- optimizers -------------------------------------------------------------------------------
+ALGORITHMS: tuple[str, ...] = ("random", "ga", "pso", "gwo", "bo", "cmaes", "sac", "td3")
+
+# --- missions ---------------------------------------------------------------------------------
+MAX_WAYPOINTS: int = 1000
+"""Most waypoints a mission may have (the simulator preallocates per waypoint)."""
+MAX_CRUISE_SPEED_M_S: float = 50.0
+"""Fastest cruise speed a waypoint may ask for [m/s]."""
+
+
+# --- statuses ---------------------------------------------------------------------------------
+class StudyStatus(StrEnum):
+    """Life of a study; ``completed``, ``failed`` and ``cancelled`` are final."""
+
+    QUEUED = "queued"
+    RUNNING = "running"
+    PAUSED = "paused"
+    COMPLETED = "completed"
+    FAILED = "failed"
+    CANCELLED = "cancelled"
+
+
+RUNNABLE_STUDY_STATUSES: tuple[StudyStatus, ...] = (StudyStatus.QUEUED, StudyStatus.RUNNING)
+FINAL_STUDY_STATUSES: tuple[StudyStatus, ...] = (
+    StudyStatus.COMPLETED,
+    StudyStatus.FAILED,
+    StudyStatus.CANCELLED,
+)
+
+
+class TrialStatus(StrEnum):
+    """Life of a trial; ``complete`` and ``failed`` are final (a finished trial is never rewritten)."""
+
+    PENDING = "pending"
+    RUNNING = "running"
+    COMPLETE = "complete"
+    FAILED = "failed"
+
+
+FINAL_TRIAL_STATUSES: tuple[TrialStatus, ...] = (TrialStatus.COMPLETE, TrialStatus.FAILED)
+
+
+class EvaluationStatus(StrEnum):
+    """Life of a work item other than a trial (a controller evaluation, a trace, a noise map)."""
+
+    QUEUED = "queued"
+    RUNNING = "running"
+    COMPLETE = "complete"
+    FAILED = "failed"
+
+
+FINAL_EVALUATION_STATUSES: tuple[EvaluationStatus, ...] = (EvaluationStatus.COMPLETE, EvaluationStatus.FAILED)
+
+
+class Seeding(StrEnum):
+    """How trial seeds follow from the study seed: one for all trials, or one per trial."""
+
+    COMMON = "common"
+    PER_TRIAL = "per_trial"
