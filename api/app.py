@@ -1,8 +1,9 @@
 """The FastAPI application factory.
 
 `create_app()` wires the settings, the database, the routers under `/api/v1`, the error bodies,
-the body-size cap, optional CORS, the dashboard and the background runner of controller
-evaluations. Tests call it with their own `Store`; `hushtune serve` calls it with the settings.
+the body-size cap, optional CORS and the dashboard. It runs no work of its own: a scheduler
+(in-process under embedded `hushtune serve`, else `hushtune scheduler`) flies the evaluations.
+Tests call it with their own `Store`; `hushtune serve` calls it with the settings.
 """
 
 from __future__ import annotations
@@ -35,35 +36,18 @@ Every error has the body `{"error": {"status", "code", "message", "fields": [...
 """
 
 
-class _Runners:
-    """The evaluation runners of this process, woken together when an evaluation is queued."""
-
-    def __init__(self, runners: list) -> None:
-        self.runners = runners
-
-    def wake(self) -> None:
-        for r in self.runners:
-            r.wake()
-
-
 def _operation_id(route: APIRoute) -> str:
     # Stable ids: the handler's name (unique across routers), not FastAPI's path-derived default.
     return route.name
 
 
-def create_app(
-    settings: ApiSettings | None = None,
-    store: Store | None = None,
-    *,
-    run_evaluations: bool = True,
-) -> FastAPI:
+def create_app(settings: ApiSettings | None = None, store: Store | None = None) -> FastAPI:
     """Build the application.
 
     Args:
         settings: API settings; default from the environment (`HUSHTUNE_*`).
         store: an open database handle; default one made from `settings.database_url` (which
             refuses a database whose schema is not at this code's migration head).
-        run_evaluations: start the background threads that run queued controller evaluations.
 
     Returns:
         The ASGI application.
@@ -79,7 +63,6 @@ def create_app(
         system,
         trials,
     )
-    from api.runner import EvaluationRunner
     from api.seed import seed
 
     settings = settings or get_api_settings()
@@ -92,19 +75,9 @@ def create_app(
 
             app.state.store = open_store(settings.database_url, pool_size=10)
         seed(app.state.store)
-        runners = []
-        if run_evaluations:
-            runners = [
-                EvaluationRunner(app.state.store, settings) for _ in range(settings.api_evaluation_workers)
-            ]
-        for r in runners:
-            r.start()
-        app.state.runner = _Runners(runners) if runners else app.state.runner
         try:
             yield
         finally:
-            for r in runners:
-                r.stop()
             if own_store:
                 app.state.store.dispose()
 
@@ -120,7 +93,6 @@ def create_app(
     )
     app.state.settings = settings
     app.state.store = store
-    app.state.runner = None
     install_error_handlers(app)
 
     for module in (studies, trials, campaigns, controllers, evaluations, missions):

@@ -30,12 +30,6 @@ class ApiSettings(Settings):
     api_sse_max_s: float = Field(
         3600.0, gt=0.0, description="Longest life of one event stream (clients reconnect)."
     )
-    api_evaluation_workers: int = Field(
-        1,
-        ge=0,
-        le=4,
-        description="Controller-evaluation runners in this process (0: none, another process runs them).",
-    )
     api_max_concurrent_studies_per_key: int = Field(
         100, ge=1, description="Non-final studies one key may own."
     )

@@ -1,20 +1,33 @@
-"""Controller evaluations: queue one, read its results, its trace and its ground noise map."""
+"""Controller evaluations: queue one, read its results, its trace and its ground noise map.
+
+The handlers translate: `services.jobs` creates and reads (the scheduler flies the seeds and
+stores each flight's trace and map), and its errors become HTTP errors here. No handler
+simulates, and the GET handlers never write.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import asdict
 from typing import Annotated
 
-from fastapi import APIRouter, Query, Request, Response
+from fastapi import APIRouter, Query, Response
 
 from api.deps import ControllerId, EvaluationId, ReadKey, StoreDep, WriteKey
+from api.errors import Conflict, NotFound, Unprocessable
 from api.schemas.evaluations import (
     EvaluationCreate,
+    EvaluationIndicators,
+    EvaluationLinks,
     EvaluationPublic,
     EvaluationsPublic,
     NoiseMapPublic,
+    SeedResult,
     TracePublic,
 )
-from api.service import evaluations as service
+from hushtune.errors import ConflictError, FieldError, NotFoundError
+from services.jobs import payload, queries
 
 router = APIRouter(tags=["evaluations"])
 
@@ -23,22 +36,71 @@ Seed = Annotated[
 ]
 
 
+@contextmanager
+def _translated(query_fields: tuple[str, ...] = ()) -> Iterator[None]:
+    """Service errors as HTTP errors; a `FieldError` on one of `query_fields` is located in the query."""
+    try:
+        yield
+    except NotFoundError as exc:
+        raise NotFound(str(exc)) from None
+    except ConflictError as exc:
+        raise Conflict(str(exc)) from None
+    except FieldError as exc:
+        location = "query" if exc.field in query_fields else "body"
+        raise Unprocessable(exc.reason, field=exc.field, location=location) from None
+
+
+def _public(view: queries.EvaluationView) -> EvaluationPublic:
+    base = f"/api/v1/evaluations/{view.id}"
+    return EvaluationPublic(
+        id=view.id,
+        controller_id=view.controller_id,
+        status=view.status,
+        mission=view.mission,
+        turbulence=view.turbulence,
+        seeds=view.seeds,
+        scenario_key=view.scenario_key,
+        cost=view.cost,
+        terms=view.terms,
+        indicators=EvaluationIndicators(
+            mission_time_s=view.mission_time_s,
+            mean_power_w=view.mean_power_w,
+            mean_swl_db=view.mean_swl_db,
+            mean_spl_receivers_db=view.mean_spl_receivers_db,
+            waypoints_reached=view.waypoints_reached,
+            n_waypoints=view.n_waypoints,
+            final_distance_m=view.final_distance_m,
+        ),
+        per_seed=[SeedResult(**asdict(p)) for p in view.per_seed],
+        error=view.error,
+        owner_key_id=view.owner_key_id,
+        created_at=view.created_at,
+        completed_at=view.completed_at,
+        links=EvaluationLinks(self=base, trace=f"{base}/trace", noise_map=f"{base}/noise-map"),
+    )
+
+
 @router.post("/controllers/{controller_id}/evaluations", status_code=202, response_model=EvaluationPublic)
 def create_evaluation(
     controller_id: ControllerId,
     body: EvaluationCreate,
-    request: Request,
     store: StoreDep,
     principal: WriteKey,
     response: Response,
 ) -> EvaluationPublic:
     """Fly a controller on a scenario, asynchronously; poll the returned evaluation until `complete`."""
-    row = service.create_evaluation(store, controller_id, body, principal)
-    runner = getattr(request.app.state, "runner", None)
-    if runner is not None:
-        runner.wake()
-    response.headers["Location"] = f"/api/v1/evaluations/{row.id}"
-    return service.evaluation_public(row)
+    with _translated(), store.transaction(write=True) as session:
+        view = queries.create_evaluation(
+            session,
+            controller_id,
+            mission=body.mission,
+            turbulence=body.turbulence,
+            seeds=body.seeds,
+            cost_weights=body.cost_weights,
+            owner_key_id=principal.key_id,
+        )
+    response.headers["Location"] = f"/api/v1/evaluations/{view.id}"
+    return _public(view)
 
 
 @router.get("/controllers/{controller_id}/evaluations", response_model=EvaluationsPublic)
@@ -50,9 +112,10 @@ def list_evaluations(
     offset: Annotated[int, Query(ge=0, le=1_000_000)] = 0,
 ) -> EvaluationsPublic:
     """Evaluations of a controller, newest first."""
-    rows, count = service.list_evaluations(store, controller_id, limit, offset)
+    with _translated(), store.transaction() as session:
+        views, count = queries.list_evaluations(session, controller_id, limit, offset)
     return EvaluationsPublic(
-        data=[service.evaluation_public(r) for r in rows],
+        data=[_public(v) for v in views],
         count=count,
         limit=limit,
         offset=offset,
@@ -63,8 +126,8 @@ def list_evaluations(
 @router.get("/evaluations/{evaluation_id}", response_model=EvaluationPublic)
 def get_evaluation(evaluation_id: EvaluationId, store: StoreDep, principal: ReadKey) -> EvaluationPublic:
     """Status, cost terms and indicators (mean SPL at receivers, SWL, power, mission time)."""
-    row, _ = service.get_evaluation(store, evaluation_id)
-    return service.evaluation_public(row)
+    with _translated(), store.transaction() as session:
+        return _public(queries.get_evaluation(session, evaluation_id))
 
 
 @router.get("/evaluations/{evaluation_id}/trace", response_model=TracePublic)
@@ -76,7 +139,16 @@ def get_trace(
     seed: Seed = None,
 ) -> TracePublic:
     """Time series of the flight (position, attitude, rotor speeds, thrust, power, SWL), downsampled."""
-    return service.trace_of(store, evaluation_id, points, seed)
+    with _translated(("seed",)), store.transaction() as session:
+        view = payload.trace_of(session, evaluation_id, points, seed)
+    return TracePublic(
+        evaluation_id=view.evaluation_id,
+        seed=view.seed,
+        points=view.points,
+        step_s=view.step_s,
+        waypoints=view.waypoints,
+        **view.columns,
+    )
 
 
 @router.get("/evaluations/{evaluation_id}/noise-map", response_model=NoiseMapPublic)
@@ -84,4 +156,6 @@ def get_noise_map(
     evaluation_id: EvaluationId, store: StoreDep, principal: ReadKey, seed: Seed = None
 ) -> NoiseMapPublic:
     """Ground noise map of the flight: time-averaged and maximum SPL per cell."""
-    return service.noise_map_of(store, evaluation_id, seed)
+    with _translated(("seed",)), store.transaction() as session:
+        view = payload.noise_map_of(session, evaluation_id, seed)
+    return NoiseMapPublic(**asdict(view))

@@ -1,16 +1,19 @@
-"""Controller evaluation schemas: the scenario asked for, results (paper Tables 6-7), trace, map."""
+"""Controller evaluation schemas: the scenario asked for, results (paper Tables 6-7), trace, map.
+
+The trace and the map are the ones the worker computed when it flew the seed, read from the
+database (`services.jobs.payload`).
+"""
 
 from __future__ import annotations
 
 import datetime as dt
-from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from api.schemas.common import Page, PublicModel
+from hushtune.names import EvaluationStatus
+from services.jobs.queries import MAX_SEEDS as MAX_EVALUATION_SEEDS
 from services.studies.spec import TurbulenceSpec, WaypointSpec
-
-MAX_EVALUATION_SEEDS = 16
 
 
 class EvaluationCreate(BaseModel):
@@ -72,7 +75,7 @@ class EvaluationPublic(PublicModel):
 
     id: int
     controller_id: int
-    status: Literal["queued", "running", "complete", "failed"]
+    status: EvaluationStatus
     mission: str
     turbulence: bool
     seeds: list[int]

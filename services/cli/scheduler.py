@@ -1,8 +1,10 @@
-"""``hushtune scheduler``: drive runnable studies from the database (distributed mode).
+"""``hushtune scheduler``: drive runnable studies and fly queued controller evaluations (distributed mode).
 
 Several schedulers may run against one PostgreSQL database; each study is
 driven by one at a time (leases). SIGTERM/SIGINT stop it between steps and
-release the lease so another scheduler (or this one restarted) takes over.
+release the lease so another scheduler (or this one restarted) takes over. Each scheduler
+also dispatches queued flights of controller evaluations (``services.jobs``) through the same
+executor; their claims are compare-and-set, so several schedulers share them too.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def handle(args: argparse.Namespace) -> int:
     from services.executors import make_executor
+    from services.jobs import FlightDispatcher
     from services.studies.engine import Scheduler
 
     logging.basicConfig(
@@ -42,6 +45,13 @@ def handle(args: argparse.Namespace) -> int:
     settings = settings_for(args, executor=args.executor, broker_url=args.broker, chunk_size=args.chunk_size)
     store = open_database(settings.database_url)
     executor = make_executor(settings, workers=args.workers)
+    flights = FlightDispatcher(
+        store,
+        name=args.name,
+        deadline_s=settings.batch_deadline_s,
+        max_attempts=settings.max_attempts,
+        heartbeat_ttl_s=settings.lease_ttl_s,
+    )
     scheduler = Scheduler(
         store,
         executor,
@@ -51,6 +61,7 @@ def handle(args: argparse.Namespace) -> int:
         max_attempts=settings.max_attempts,
         poll_interval_s=settings.poll_interval_s,
         chunk_size=settings.chunk_size,
+        sources=[flights],
     )
 
     def _stop(signum: int, frame: Any) -> None:

@@ -1,9 +1,11 @@
 """`hushtune serve [--host 127.0.0.1 --port 8000]`: the REST API and dashboard.
 
 Embedded mode (the default with SQLite) runs the API, a scheduler and the local process pool in one
-process, so `hushtune serve` alone is a working service. Distributed mode (the default with
-PostgreSQL) runs only the API; schedulers and workers run as `hushtune scheduler` and
-`hushtune worker`. The bind address defaults to 127.0.0.1: exposing the API is a deliberate act.
+process, so `hushtune serve` alone is a working service: the scheduler drives the studies and
+flies the controller evaluations (their flights, `services.jobs`) on the same pool. Distributed
+mode (the default with PostgreSQL) runs only the API; schedulers and workers run as
+`hushtune scheduler` and `hushtune worker`. The bind address defaults to 127.0.0.1: exposing the
+API is a deliberate act.
 """
 
 from __future__ import annotations
@@ -71,9 +73,16 @@ def handle(args: argparse.Namespace) -> int:
     scheduler = executor = thread = None
     if embedded:
         from services.executors import make_executor
+        from services.jobs import FlightDispatcher
         from services.studies.engine import Scheduler
 
         executor = make_executor(settings, workers=args.workers)
+        flights = FlightDispatcher(
+            store,
+            deadline_s=settings.batch_deadline_s,
+            max_attempts=settings.max_attempts,
+            heartbeat_ttl_s=settings.lease_ttl_s,
+        )
         scheduler = Scheduler(
             store,
             executor,
@@ -82,6 +91,7 @@ def handle(args: argparse.Namespace) -> int:
             max_attempts=settings.max_attempts,
             poll_interval_s=min(settings.poll_interval_s, 1.0),
             chunk_size=settings.chunk_size,
+            sources=[flights],
         )
         thread = threading.Thread(target=scheduler.run, name="hushtune-scheduler", daemon=True)
         thread.start()

@@ -42,6 +42,7 @@ from hushtune.names import (
     METRIC_NAMES,
     RUNNABLE_STUDY_STATUSES,
     TERM_NAMES,
+    EvaluationStatus,
     StudyStatus,
     TrialStatus,
 )
@@ -293,7 +294,13 @@ class Controller(Base):
 
 
 class ControllerEvaluation(_EvaluationColumns, Base):
-    """A controller flown on a scenario: every cost term and the paper's indicators (Tables 6-7)."""
+    """A controller flown on a scenario over one or more seeds (paper Tables 6-7).
+
+    The flights (table ``flights``, one per seed) are the work items the scheduler runs; the
+    evaluation goes ``queued`` -> ``running`` (a flight was dispatched) -> ``complete`` (the
+    shared columns hold the mean over seeds, ``mean_spl_receivers_db`` the first seed's noise
+    map) or ``failed`` (``error`` says which seed and why). Finished is final.
+    """
 
     __tablename__ = "controller_evaluations"
 
@@ -302,8 +309,16 @@ class ControllerEvaluation(_EvaluationColumns, Base):
     scenario: Mapped[dict[str, Any]] = mapped_column(JSON)
     scenario_key: Mapped[str] = mapped_column(String(64))
     seed: Mapped[int] = mapped_column(BigInteger, default=0)
-    status: Mapped[str] = mapped_column(String(16), default="queued")  # queued|running|complete|failed
-    indicators: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    """The first seed (the one whose noise map gives ``mean_spl_receivers_db``)."""
+    seeds: Mapped[list[int]] = mapped_column(JSON)
+    """Every seed flown, in request order (``flights.number`` indexes it)."""
+    mission: Mapped[str] = mapped_column(String(100))
+    """The mission's name as requested, or ``custom`` for waypoints given inline."""
+    turbulence: Mapped[bool] = mapped_column(Boolean, default=False)
+    status: Mapped[str] = mapped_column(String(16), default=EvaluationStatus.QUEUED)
+    mean_spl_receivers_db: Mapped[float | None] = mapped_column(Double)
+    mean_waypoints_reached: Mapped[float | None] = mapped_column(Double)
+    """Mean over seeds, unrounded (``waypoints_reached`` holds it rounded, as for trials)."""
     error: Mapped[str | None] = mapped_column(Text)
     owner_key_id: Mapped[int | None] = mapped_column(ForeignKey("api_keys.id", ondelete="SET NULL"))
     created_at: Mapped[dt.datetime] = mapped_column(UTCDateTime, default=utcnow)
@@ -312,6 +327,54 @@ class ControllerEvaluation(_EvaluationColumns, Base):
     __table_args__ = (
         Index("ix_controller_evaluations_controller_id", "controller_id"),
         Index("ix_controller_evaluations_status", "status"),
+    )
+
+
+class Flight(Base):
+    """One seed of a controller evaluation: a work item of the scheduler (``services.jobs``).
+
+    Status goes ``queued`` -> ``running`` (claimed by the scheduler ``claimed_by`` with a
+    compare-and-set, sent as task ``task_id``; ``attempts`` counts dispatches; the claimant
+    renews ``heartbeat_at`` while it waits) -> ``complete`` (the worker's result stored) or
+    ``failed`` (``error``). A dispatch past ``deadline_at``, or whose claimant stopped
+    beating, goes back to ``queued`` until ``attempts`` reaches the bound. Finished is final.
+
+    The result is stored as the worker sent it: ``evaluation`` (``Evaluation.to_dict()``),
+    ``trace`` and ``noise_map`` with every array already zlib-compressed and base64-encoded
+    (``{"dtype", "shape", "b64", "zlib": true}``). The arrays are nearly all of the bytes,
+    so a second compression of the whole would only win back base64's third, at the price of
+    recompressing on the scheduler's thread and decompressing on every read; and kept apart,
+    the noise map is read without loading the trace. ``cost`` and ``abort_reason`` repeat
+    the evaluation's, so that listing per-seed results never loads a payload.
+    """
+
+    __tablename__ = "flights"
+
+    id: Mapped[int] = mapped_column(BigId, primary_key=True)
+    evaluation_id: Mapped[int] = mapped_column(ForeignKey("controller_evaluations.id", ondelete="CASCADE"))
+    number: Mapped[int] = mapped_column(Integer)
+    seed: Mapped[int] = mapped_column(BigInteger)
+    status: Mapped[str] = mapped_column(String(16), default=EvaluationStatus.QUEUED)
+    attempts: Mapped[int] = mapped_column(Integer, default=0)
+    task_id: Mapped[str | None] = mapped_column(String(64))
+    claimed_by: Mapped[str | None] = mapped_column(String(128))
+    dispatched_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime)
+    deadline_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime)
+    heartbeat_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime)
+    error: Mapped[str | None] = mapped_column(Text)
+    worker: Mapped[str | None] = mapped_column(String(200))
+    cost: Mapped[float | None] = mapped_column(Double)
+    abort_reason: Mapped[str | None] = mapped_column(String(64))
+    evaluation: Mapped[dict[str, Any] | None] = mapped_column(JSON, deferred=True)
+    trace: Mapped[dict[str, Any] | None] = mapped_column(JSON, deferred=True)
+    noise_map: Mapped[dict[str, Any] | None] = mapped_column(JSON, deferred=True)
+    created_at: Mapped[dt.datetime] = mapped_column(UTCDateTime, default=utcnow)
+    completed_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime)
+
+    __table_args__ = (
+        UniqueConstraint("evaluation_id", "seed", name="uq_flights_evaluation_id_seed"),
+        # The dispatcher's claim (queued, oldest first) and its sweep of running flights.
+        Index("ix_flights_status_id", "status", "id"),
     )
 
 

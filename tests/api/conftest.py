@@ -46,12 +46,12 @@ def store(db_url: str) -> Iterator[Store]:
 
 @pytest.fixture
 def settings(db_url: str) -> ApiSettings:
-    return ApiSettings(database_url=db_url, api_evaluation_workers=0, api_sse_interval_s=0.05)
+    return ApiSettings(database_url=db_url, api_sse_interval_s=0.05)
 
 
 @pytest.fixture
 def app(settings: ApiSettings, store: Store):
-    return create_app(settings, store, run_evaluations=False)
+    return create_app(settings, store)
 
 
 @pytest.fixture

@@ -21,6 +21,7 @@ import httpx
 import numpy as np
 
 from services.executors.local import LocalExecutor
+from services.jobs import FlightDispatcher
 from services.store.db import Store
 from services.studies.engine import Scheduler
 
@@ -38,14 +39,17 @@ SPEC = {
 
 
 @contextmanager
-def running_scheduler(store: Store) -> Iterator[Scheduler]:
-    """A real scheduler on a real local process pool, in a background thread."""
+def running_scheduler(store: Store) -> Iterator[tuple[Scheduler, FlightDispatcher]]:
+    """A real scheduler (studies and flights, as in `hushtune serve`) on a real local pool, in a thread."""
     executor = LocalExecutor(workers=1, chunk_size=2)
-    scheduler = Scheduler(store, executor, lease_ttl_s=10.0, batch_deadline_s=120.0, poll_interval_s=0.2)
+    flights = FlightDispatcher(store, deadline_s=120.0, heartbeat_ttl_s=10.0)
+    scheduler = Scheduler(
+        store, executor, lease_ttl_s=10.0, batch_deadline_s=120.0, poll_interval_s=0.2, sources=[flights]
+    )
     thread = threading.Thread(target=scheduler.run, daemon=True)
     thread.start()
     try:
-        yield scheduler
+        yield scheduler, flights
     finally:
         scheduler.stop()
         thread.join(timeout=60)
@@ -141,9 +145,10 @@ def run_flow(http: httpx.Client, store: Store, owner: dict[str, str], reader: di
     )
     assert r.status_code == 202, r.text
     ev_url = r.json()["links"]["self"]
-    ev = wait_for(
-        lambda: (e := http.get(ev_url, headers=reader).json())["status"] in ("complete", "failed") and e
-    )
+    with running_scheduler(store):  # the scheduler flies evaluations too
+        ev = wait_for(
+            lambda: (e := http.get(ev_url, headers=reader).json())["status"] in ("complete", "failed") and e
+        )
     assert ev["status"] == "complete", ev["error"]
     direct = evaluate(
         np.asarray([list(best["gains"].values())]), Scenario.default(mission="unseen_test"), np.asarray([3])

@@ -89,11 +89,10 @@ def set_status(store: Store, study_id: int, status: str) -> None:
 
 
 @contextmanager
-def live_api(app: Any, runner: Any) -> Iterator[str]:
+def live_api(app: Any) -> Iterator[str]:
     """Serve ``app`` with uvicorn on a free localhost port in a thread; yield its base URL.
 
-    Waits until ``/health`` answers, starts the evaluation ``runner``, and on exit stops
-    the runner, its executor and the server.
+    Waits until ``/health`` answers, and stops the server on exit.
     """
     import uvicorn
 
@@ -112,10 +111,7 @@ def live_api(app: Any, runner: Any) -> Iterator[str]:
                     break
             except httpx.HTTPError:
                 time.sleep(0.1)
-        runner.start()
         yield base
     finally:
-        runner.stop()
-        runner._executor.close()
         server.should_exit = True
         thread.join(timeout=20)

@@ -1,7 +1,7 @@
 """The dashboard script, run in Node against a live API (skipped without `node`).
 
-A minimal DOM and a Plotly stub stand in for the browser; the API, database, evaluation runner and
-simulator are real. Checks that every view fetches and draws what it should, without a script error.
+A minimal DOM and a Plotly stub stand in for the browser; the API, database, scheduler (which flies
+the replay's evaluation on a local pool) and simulator are real. Checks that every view fetches and draws what it should, without a script error.
 """
 
 from __future__ import annotations
@@ -15,9 +15,8 @@ import httpx
 import pytest
 
 from api.app import create_app
-from api.runner import EvaluationRunner
-from services.executors.local import LocalExecutor
 from tests.api.conftest import MINIMAL_SPEC, Keys
+from tests.api.flow import running_scheduler
 from tests.api.helpers import add_trials, live_api
 
 HERE = Path(__file__).resolve().parent
@@ -27,28 +26,27 @@ APP_JS = HERE.parents[1] / "api" / "dashboard" / "app.js"
 @pytest.mark.slow
 @pytest.mark.skipif(shutil.which("node") is None, reason="needs node")
 def test_dashboard_views_draw_against_the_live_api(settings, store, keys: Keys) -> None:
-    app = create_app(settings, store, run_evaluations=False)
-    runner = EvaluationRunner(store, settings, executor=LocalExecutor(workers=1))
-    app.state.runner = runner
-    with live_api(app, runner) as base:
+    app = create_app(settings, store)
+    with live_api(app) as base:
         h = keys.owner
         sid = httpx.post(f"{base}/api/v1/studies", json=MINIMAL_SPEC, headers=h).json()["id"]
         add_trials(store, sid, [300.0, 250.0, 260.0, 200.0], status="completed")
         cid = httpx.get(f"{base}/api/v1/controllers", headers=h).json()["data"][0]["id"]
-        proc = subprocess.run(
-            [
-                "node",
-                str(HERE / "dashboard_harness.js"),
-                base,
-                keys.raw["owner"],
-                str(APP_JS),
-                str(sid),
-                str(cid),
-            ],
-            capture_output=True,
-            text=True,
-            timeout=240,
-        )
+        with running_scheduler(store):
+            proc = subprocess.run(
+                [
+                    "node",
+                    str(HERE / "dashboard_harness.js"),
+                    base,
+                    keys.raw["owner"],
+                    str(APP_JS),
+                    str(sid),
+                    str(cid),
+                ],
+                capture_output=True,
+                text=True,
+                timeout=240,
+            )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     assert out["errors"] == [] and out["error"] == ""

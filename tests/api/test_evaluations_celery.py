@@ -1,82 +1,72 @@
-"""A controller evaluation through the Celery executor: real Redis broker, a real worker process.
+"""Distributed mode: a controller evaluation over HTTP, flown by a `hushtune scheduler` on Celery workers.
 
-Uses its own Redis database number, so it never shares a queue with other tests' workers.
+PostgreSQL, Redis (its own database, ``HUSHTUNE_TEST_REDIS_DB``), a real `hushtune worker` and a
+real `hushtune scheduler` process; the API in this process is the API only (as
+`hushtune serve --mode distributed`). See `tests.api.evaluation_checks` for what is checked.
 """
 
 from __future__ import annotations
 
-import math
 import os
 import signal
 import subprocess
 import sys
-import time
+from collections.abc import Iterator
 
-import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
 from api.app import create_app
-from tests.api.conftest import Keys
+from api.service.apikeys import create_key
+from api.settings import ApiSettings
+from services.store.db import Store
+from services.studies.testing import REPO
+from tests.api.evaluation_checks import fly_and_check, reads_import_no_simulator
 
-pytestmark = pytest.mark.integration
-BROKER = "redis://127.0.0.1:6379/7"
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 
-@pytest.mark.slow
-def test_evaluation_runs_on_celery_worker(settings, store, keys: Keys) -> None:
-    redis = pytest.importorskip("redis")
-    try:
-        redis.Redis.from_url(BROKER, socket_connect_timeout=1).ping()
-    except redis.RedisError as exc:
-        pytest.skip(f"Redis not reachable: {exc}")
-    from sim.engine import evaluate
-    from sim.gains import named_gains
-    from sim.params import Scenario
-
-    worker = subprocess.Popen(
-        [sys.executable, "-m", "services.cli", "worker", "--broker", BROKER, "--concurrency", "1",
-         "--max-runtime", "300", "--log-level", "warning"],
-        env={**os.environ, "HUSHTUNE_BROKER_URL": BROKER},
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+def _start(args: list[str], env: dict[str, str]) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "services.cli", *args, "--log-level", "warning"],
+        env={**os.environ, **env}, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )  # fmt: skip
+
+
+def _stop(proc: subprocess.Popen) -> str:
+    proc.send_signal(signal.SIGTERM)
     try:
-        cfg = settings.model_copy(
-            update={"executor": "celery", "broker_url": BROKER, "api_evaluation_workers": 1}
-        )
-        app = create_app(cfg, store, run_evaluations=True)
+        out, _ = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+    return out or ""
+
+
+@pytest.fixture
+def fleet(pg_url: str, redis_url: str) -> Iterator[None]:
+    """A Celery worker and a scheduler on ``pg_url``/``redis_url``, stopped afterwards."""
+    env = {"HUSHTUNE_BROKER_URL": redis_url, "HUSHTUNE_DATABASE_URL": pg_url, "HUSHTUNE_EXECUTOR": "celery"}
+    worker = _start(["worker", "--broker", redis_url, "--concurrency", "1", "--max-runtime", "600"], env)
+    scheduler = _start(["scheduler", "--db", pg_url, "--executor", "celery", "--broker", redis_url], env)
+    try:
+        yield
+    finally:
+        logs = _stop(scheduler) + _stop(worker)
+        assert "Traceback" not in logs, logs
+
+
+def test_evaluation_is_flown_once_on_celery(pg_url: str, redis_url: str, fleet: None) -> None:
+    store = Store(pg_url)
+    try:
+        owner, _ = create_key(store, "celery-owner", "read,write")
+        reader, _ = create_key(store, "celery-reader", "read")
+        app = create_app(ApiSettings(database_url=pg_url, executor="celery", broker_url=redis_url), store)
         with TestClient(app) as client:
             assert client.get("/health").json()["broker"] == "ok"
-            cid = client.get("/api/v1/controllers?source=manual", headers=keys.reader).json()["data"][0]["id"]
-            r = client.post(
-                f"/api/v1/controllers/{cid}/evaluations",
-                json={"mission": "unseen_test", "seeds": [0, 5], "turbulence": {"enabled": True}},
-                headers=keys.owner,
+            eid = fly_and_check(
+                client, store, {"Authorization": f"Bearer {owner}"}, {"Authorization": f"Bearer {reader}"}
             )
-            assert r.status_code == 202
-            url = r.json()["links"]["self"]
-            deadline = time.time() + 180
-            ev = r.json()
-            while ev["status"] in ("queued", "running") and time.time() < deadline:
-                time.sleep(0.5)
-                ev = client.get(url, headers=keys.reader).json()
-        assert ev["status"] == "complete", ev["error"]
-        scenario = Scenario.from_dict(store_scenario(store, ev["id"]))
-        direct = evaluate(np.asarray([named_gains("manual")] * 2), scenario, np.asarray([0, 5]))
-        assert [p["cost"] for p in ev["per_seed"]] == pytest.approx([d.cost for d in direct], rel=1e-12)
-        assert math.isclose(ev["cost"], (direct[0].cost + direct[1].cost) / 2, rel_tol=1e-12)
-        assert direct[0].cost != direct[1].cost  # turbulence seeds matter
+        reads_import_no_simulator(pg_url, reader, eid)
     finally:
-        worker.send_signal(signal.SIGTERM)
-        try:
-            worker.communicate(timeout=60)
-        except subprocess.TimeoutExpired:
-            worker.kill()
-            worker.communicate()
-
-
-def store_scenario(store, evaluation_id: int) -> dict:
-    from services.store.models import ControllerEvaluation
-
-    with store.transaction() as s:
-        return s.get(ControllerEvaluation, evaluation_id).scenario
+        store.dispose()

@@ -1,7 +1,6 @@
 """The full flow over HTTP on SQLite, with a real scheduler, local process pool and simulator.
 
-The controller evaluation runs on the app's own runner (as under `hushtune serve`), which makes
-its executor from the settings (`local`, one process).
+The study and the controller evaluation both run on the scheduler (as under `hushtune serve`).
 """
 
 from __future__ import annotations
@@ -16,6 +15,6 @@ from tests.api.flow import run_flow
 
 @pytest.mark.slow
 def test_full_flow_sqlite(settings, store, keys: Keys) -> None:
-    app = create_app(settings.model_copy(update={"api_evaluation_workers": 1}), store, run_evaluations=True)
+    app = create_app(settings, store)
     with TestClient(app) as client:
         run_flow(client, store, keys.owner, keys.reader)

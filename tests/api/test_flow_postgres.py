@@ -9,10 +9,8 @@ import httpx
 import pytest
 
 from api.app import create_app
-from api.runner import EvaluationRunner
 from api.service.apikeys import create_key, revoke_key
 from api.settings import ApiSettings
-from services.executors.local import LocalExecutor
 from services.store.db import Store, make_engine
 from services.store.migrate import upgrade
 from tests.api.flow import run_flow
@@ -44,11 +42,9 @@ def pg_url() -> Iterator[str]:
 @pytest.fixture(scope="module")
 def server(pg_url: str) -> Iterator[tuple[str, Store]]:
     store = Store(pg_url, pool_size=5)
-    settings = ApiSettings(database_url=pg_url, api_evaluation_workers=0, api_sse_interval_s=0.1)
-    app = create_app(settings, store, run_evaluations=False)
-    runner = EvaluationRunner(store, settings, executor=LocalExecutor(workers=1))
-    app.state.runner = runner
-    with live_api(app, runner) as base:
+    settings = ApiSettings(database_url=pg_url, api_sse_interval_s=0.1)
+    app = create_app(settings, store)
+    with live_api(app) as base:
         yield base, store
     store.dispose()
 

@@ -63,7 +63,7 @@ def test_revoked_key_is_401(client: TestClient, keys: Keys, store) -> None:
 
 
 def test_public_read_allows_anonymous_get_only(settings, store, keys: Keys) -> None:
-    app = create_app(settings.model_copy(update={"api_public_read": True}), store, run_evaluations=False)
+    app = create_app(settings.model_copy(update={"api_public_read": True}), store)
     with TestClient(app) as c:
         assert c.get("/api/v1/studies").status_code == 200
         assert c.post("/api/v1/studies", json=MINIMAL_SPEC).status_code == 401

@@ -217,7 +217,7 @@ def test_unfinished_studies_per_key_are_capped(settings, store, keys: Keys) -> N
     from api.app import create_app
 
     app = create_app(
-        settings.model_copy(update={"api_max_concurrent_studies_per_key": 2}), store, run_evaluations=False
+        settings.model_copy(update={"api_max_concurrent_studies_per_key": 2}), store
     )
     with TestClient(app) as c:
         ids = [_create(c, keys.owner)["id"] for _ in range(2)]

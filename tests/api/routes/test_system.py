@@ -130,7 +130,6 @@ def test_cors_off_by_default_and_on_when_configured(settings, store, client: Tes
     app = create_app(
         settings.model_copy(update={"api_cors_origins": ["http://dash.example"]}),
         store,
-        run_evaluations=False,
     )
     with TestClient(app) as c:
         r = c.options("/api/v1/studies", headers=pre)

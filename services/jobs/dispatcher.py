@@ -1,0 +1,279 @@
+"""The flights' work source: the scheduler calls it to dispatch flights and hands it their outcomes.
+
+`FlightDispatcher` follows the scheduler's ``WorkSource`` protocol (``prefix``, ``dispatch``,
+``accept``). The scheduler calls ``dispatch(executor)`` at least every ~0.25 s, idle or driving
+a study; the dispatcher then
+
+1. ends its own dispatches that are past their deadline (forgetting their tasks), renews the
+   heartbeat of the others, and ends the dispatches of schedulers that stopped beating or
+   whose deadline passed (every ``sweep_every_s``);
+2. claims queued flights (compare-and-set, ``records.claim``) up to ``max_in_flight`` of its
+   own outstanding, and submits each as a ``flight`` product with the key ``job:<flight id>``.
+
+``accept(outcomes)`` stores results (a result is final, whichever dispatch delivered it) and
+ends a dispatch whose current task reported an error; a dispatch that ends without a result goes
+back to the queue until ``max_attempts`` dispatches, then fails with the reason. When the last
+flight of an evaluation is final, the evaluation is written (``records.finish_evaluation``).
+
+Nothing here blocks on the work: ``dispatch`` and ``accept`` are a few short transactions.
+Database outages are logged and retried on the next call (a result lost with one comes back
+through the deadline); the scheduler never sees them.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+import time
+import uuid
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from hushtune.names import EvaluationStatus
+from services.jobs import records
+from services.store.db import Store, StoreError
+
+log = logging.getLogger(__name__)
+
+FLIGHT = "flight"
+"""The executor product a flight asks for: evaluation, trace and noise map of one seed."""
+
+
+class _Outcome(Protocol):
+    key: str
+    task_id: str
+    result: dict[str, Any] | None
+    error: str | None
+    worker: str | None
+
+
+class _Executor(Protocol):
+    parallelism: int
+
+    def submit(
+        self,
+        scenario: dict[str, Any],
+        items: Sequence[tuple[str, list[float], int]],
+        chunk_size: int | None = None,
+        *,
+        product: str = ...,
+    ) -> dict[str, str]: ...
+
+    def forget(self, task_ids: Sequence[str]) -> None: ...
+
+
+@dataclass
+class _Sent:
+    """A dispatch of this scheduler that has not reported yet."""
+
+    evaluation_id: int
+    attempts: int
+    task_id: str
+    deadline: float
+    """``time.monotonic()`` after which the dispatch is given up."""
+
+
+class FlightDispatcher:
+    """Dispatch queued flights to the scheduler's executor and store their results.
+
+    Args:
+        store: the database.
+        name: the claimant recorded on flights (default ``host:pid:random``); give each
+            scheduler process its own.
+        deadline_s: a flight not back within this time is dispatched again.
+        max_attempts: dispatches of a flight before it fails.
+        heartbeat_ttl_s: another scheduler's claim that was not renewed for this long is
+            taken to belong to a stopped scheduler, and its flight is dispatched again.
+        max_in_flight: most flights of this dispatcher outstanding at once (default: the
+            executor's parallelism), so flights share the workers with trials.
+        sweep_every_s: how often deadlines and heartbeats are looked at.
+    """
+
+    prefix = "job:"
+
+    def __init__(
+        self,
+        store: Store,
+        *,
+        name: str | None = None,
+        deadline_s: float = 600.0,
+        max_attempts: int = 3,
+        heartbeat_ttl_s: float = 30.0,
+        max_in_flight: int | None = None,
+        sweep_every_s: float | None = None,
+    ) -> None:
+        if max_attempts < 1:
+            raise ValueError(f"max_attempts: must be >= 1, got {max_attempts}")
+        if deadline_s <= 0 or heartbeat_ttl_s <= 0:
+            raise ValueError("deadline_s and heartbeat_ttl_s must be > 0")
+        self.store = store
+        self.name = name or f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:8]}"
+        self.deadline_s = deadline_s
+        self.max_attempts = max_attempts
+        self.heartbeat_ttl_s = heartbeat_ttl_s
+        self.max_in_flight = max_in_flight
+        self.sweep_every_s = sweep_every_s if sweep_every_s is not None else min(heartbeat_ttl_s / 3.0, 5.0)
+        self.dispatched = 0
+        """Flights submitted by this dispatcher (a counter for tests and logs)."""
+        self._sent: dict[int, _Sent] = {}
+        self._last_sweep = -1e18
+
+    @property
+    def in_flight(self) -> int:
+        """Flights this dispatcher sent that have not reported yet."""
+        return len(self._sent)
+
+    # ------------------------------------------------------------------ WorkSource
+    def dispatch(self, executor: _Executor) -> None:
+        """Sweep deadlines and heartbeats (now and then), then claim and submit queued flights."""
+        try:
+            now = time.monotonic()
+            if now - self._last_sweep >= self.sweep_every_s:
+                self._last_sweep = now
+                self._sweep(executor, now)
+            free = (self.max_in_flight or executor.parallelism) - len(self._sent)
+            if free > 0:
+                self._claim_and_submit(executor, free)
+        except StoreError as exc:
+            log.warning("flights: database unavailable (%s); retrying", exc)
+
+    def accept(self, outcomes: Sequence[_Outcome]) -> None:
+        """Store the outcomes of flights (keys ``job:<id>``); others are ignored."""
+        mine: list[tuple[int, _Outcome]] = []
+        for out in outcomes:
+            flight_id = self._flight_id(out.key)
+            if flight_id is not None:
+                mine.append((flight_id, out))
+        if not mine:
+            return
+        try:
+            with self.store.transaction(write=True) as s:
+                touched: set[int] = set()
+                for flight_id, out in mine:
+                    evaluation_id = self._accept_one(s, flight_id, out)
+                    if evaluation_id is not None:
+                        touched.add(evaluation_id)
+                for evaluation_id in sorted(touched):
+                    records.finish_evaluation(s, evaluation_id)
+        except StoreError as exc:
+            # The results are lost with the transaction; their deadlines dispatch them again.
+            log.warning("flights: could not store %d outcomes (%s)", len(mine), exc)
+
+    # ------------------------------------------------------------------ steps
+    def _flight_id(self, key: str) -> int | None:
+        if not key.startswith(self.prefix):
+            return None
+        try:
+            return int(key[len(self.prefix) :])
+        except ValueError:
+            log.warning("flights: ignoring an outcome with the malformed key %r", key)
+            return None
+
+    def _accept_one(self, s: Any, flight_id: int, out: _Outcome) -> int | None:
+        """Store one outcome; return the flight's evaluation id if the flight became final."""
+        sent = self._sent.get(flight_id)
+        current = sent is not None and sent.task_id == out.task_id
+        error = out.error
+        if out.result is not None:
+            try:
+                parts = records.check_result(out.result)
+            except ValueError as exc:
+                error = str(exc)
+            else:
+                if current:
+                    del self._sent[flight_id]
+                if records.complete(s, flight_id, parts, out.task_id, out.worker):
+                    return self._evaluation_of(s, flight_id)
+                return None
+        if not current or sent is None:
+            return None  # an error of a superseded dispatch says nothing about the current one
+        del self._sent[flight_id]
+        ended = records.end_dispatch(
+            s,
+            flight_id,
+            claimed_by=self.name,
+            attempts=sent.attempts,
+            reason=error or "unknown error",
+            max_attempts=self.max_attempts,
+        )
+        return sent.evaluation_id if ended == EvaluationStatus.FAILED else None
+
+    @staticmethod
+    def _evaluation_of(s: Any, flight_id: int) -> int | None:
+        from services.store.models import Flight
+
+        flight = s.get(Flight, flight_id)
+        return None if flight is None else int(flight.evaluation_id)
+
+    def _sweep(self, executor: _Executor, now: float) -> None:
+        expired = {fid: sent for fid, sent in self._sent.items() if now > sent.deadline}
+        if expired:
+            executor.forget(sorted({sent.task_id for sent in expired.values()}))
+        with self.store.transaction(write=True) as s:
+            failed: set[int] = set()
+            for flight_id, sent in expired.items():
+                del self._sent[flight_id]
+                reason = f"no result within the deadline of {self.deadline_s:g} s"
+                ended = records.end_dispatch(
+                    s, flight_id, claimed_by=self.name, attempts=sent.attempts,
+                    reason=reason, max_attempts=self.max_attempts,
+                )  # fmt: skip
+                if ended == EvaluationStatus.FAILED:
+                    failed.add(sent.evaluation_id)
+            records.heartbeat(s, self.name, sorted(self._sent))
+            for flight_id, claimant, attempts, reason in records.abandoned(
+                s, self.name, self.heartbeat_ttl_s, list(self._sent)
+            ):
+                ended = records.end_dispatch(
+                    s, flight_id, claimed_by=claimant, attempts=attempts,
+                    reason=reason, max_attempts=self.max_attempts,
+                )  # fmt: skip
+                if ended == EvaluationStatus.FAILED:
+                    evaluation_id = self._evaluation_of(s, flight_id)
+                    if evaluation_id is not None:
+                        failed.add(evaluation_id)
+            for evaluation_id in sorted(failed):
+                records.finish_evaluation(s, evaluation_id)
+
+    def _claim_and_submit(self, executor: _Executor, limit: int) -> None:
+        with self.store.transaction(write=True) as s:
+            claimed = records.claim(s, self.name, limit, self.deadline_s)
+            work = records.work_of(s, sorted({c.evaluation_id for c in claimed})) if claimed else {}
+        if not claimed:
+            return
+        by_evaluation: dict[int, list[records.Claimed]] = {}
+        for c in claimed:
+            by_evaluation.setdefault(c.evaluation_id, []).append(c)
+        tasks: dict[int, str] = {}
+        failures: list[tuple[records.Claimed, str]] = []
+        for evaluation_id, group in by_evaluation.items():
+            if evaluation_id not in work:
+                continue  # deleted since the claim: its flights went with it
+            scenario, gains = work[evaluation_id]
+            items = [(f"{self.prefix}{c.flight_id}", list(gains), c.seed) for c in group]
+            try:
+                assigned = executor.submit(scenario, items, product=FLIGHT)
+            except Exception as exc:  # the executor could not take them: end the dispatch now
+                log.warning("flights: could not submit evaluation %s (%s)", evaluation_id, exc)
+                failures.extend((c, f"could not submit: {type(exc).__name__}: {exc}") for c in group)
+                continue
+            deadline = time.monotonic() + self.deadline_s
+            for c in group:
+                task_id = assigned[f"{self.prefix}{c.flight_id}"]
+                self._sent[c.flight_id] = _Sent(c.evaluation_id, c.attempts, task_id, deadline)
+                tasks[c.flight_id] = task_id
+            self.dispatched += len(group)
+        with self.store.transaction(write=True) as s:
+            records.record_tasks(s, self.name, tasks)
+            failed: set[int] = set()
+            for c, reason in failures:
+                ended = records.end_dispatch(
+                    s, c.flight_id, claimed_by=self.name, attempts=c.attempts,
+                    reason=reason, max_attempts=self.max_attempts,
+                )  # fmt: skip
+                if ended == EvaluationStatus.FAILED:
+                    failed.add(c.evaluation_id)
+            for evaluation_id in sorted(failed):
+                records.finish_evaluation(s, evaluation_id)
