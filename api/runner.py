@@ -24,8 +24,6 @@ from services.store.models import METRIC_NAMES, TERM_NAMES, Controller, Controll
 
 log = logging.getLogger("hushtune.api.runner")
 
-_SEED_SLOTS = 1000  # item ids are evaluation_id * 1000 + seed index
-
 
 def make_executor(settings: ApiSettings, workers: int = 1) -> Any:
     """The executor the settings name (a local pool of `workers`, or the Celery fleet)."""
@@ -150,8 +148,8 @@ class EvaluationRunner:
         """Evaluate one claimed evaluation on the executor and write its results."""
         if self._executor is None:
             self._executor = make_executor(self.settings)
-        items = [(eval_id * _SEED_SLOTS + k, list(gains), int(seed)) for k, seed in enumerate(seeds)]
-        self._executor.submit(scenario, items)
+        items = [(f"eval:{eval_id}:{k}", list(gains), int(seed)) for k, seed in enumerate(seeds)]
+        assigned = self._executor.submit(scenario, items)
         results: dict[int, dict[str, Any]] = {}
         errors: list[str] = []
         deadline = time.monotonic() + self.settings.batch_deadline_s
@@ -161,14 +159,14 @@ class EvaluationRunner:
             and not self._stop.is_set()
         ):
             for out in self._executor.poll(timeout=0.5):
-                if out.trial_id // _SEED_SLOTS != eval_id:
+                if not out.key.startswith(f"eval:{eval_id}:"):
                     continue
-                if out.evaluation is not None:
-                    results[out.trial_id % _SEED_SLOTS] = out.evaluation
+                if out.result is not None:
+                    results[int(out.key.rsplit(":", 1)[1])] = out.result
                 else:
                     errors.append(out.error or "unknown error")
         if errors or len(results) < len(items):
-            self._executor.forget()
+            self._executor.forget(set(assigned.values()))
             reason = errors[0] if errors else "no result before the batch deadline"
             self._finish(eval_id, error=reason)
             return

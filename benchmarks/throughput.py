@@ -47,7 +47,7 @@ from services.executors.local import LocalExecutor  # noqa: E402
 from services.store import Store  # noqa: E402
 from services.store.models import Study, Trial  # noqa: E402
 from services.store.testing import fresh_postgres_url, migrated_store  # noqa: E402
-from services.studies.engine import Scheduler  # noqa: E402
+from services.studies.scheduler import Scheduler  # noqa: E402
 from services.studies.service import create_study  # noqa: E402
 from services.studies.testing import celery_workers  # noqa: E402
 

@@ -1,8 +1,13 @@
-"""The thin evaluation payload shared by the Celery task and the local pool.
+"""The thin payloads shared by the Celery task and the local pool, one per product.
 
-JSON in (scenario dict, gains, seeds), JSON out (``Evaluation.to_dict()`` per
-candidate, in order). Both executors call this one function, so they return
-identical results for identical input. It holds no database handle.
+JSON in (scenario dict, gains, seeds), JSON out, in input order:
+
+- ``evaluation``: ``evaluate_payload`` returns ``Evaluation.to_dict()`` per candidate;
+- ``flight``: ``flight_payload`` returns ``{"evaluation", "trace", "noise_map"}`` for ONE
+  candidate (arrays in the ``worker.codec`` format; docs/contracts.md, "Flight product").
+
+Both executors call these functions (``run_payload``), so they return identical
+results for identical input. They hold no database handle.
 
 Fault injection (tests only): when ``HUSHTUNE_FAULT_FAIL_SEEDS`` lists
 comma-separated seeds, a candidate with one of those seeds raises
@@ -19,6 +24,19 @@ from functools import lru_cache
 from typing import Any
 
 FAULT_ENV = "HUSHTUNE_FAULT_FAIL_SEEDS"
+
+EVALUATION = "evaluation"
+"""Product: the ``Evaluation.to_dict()`` of each candidate (what trials need)."""
+FLIGHT = "flight"
+"""Product: evaluation, logged trace and ground noise map of one candidate."""
+PRODUCTS: tuple[str, ...] = (EVALUATION, FLIGHT)
+TRACE_FIELDS: tuple[str, ...] = (
+    "t", "position", "velocity", "euler", "body_rates", "rpm", "thrust", "power", "swl_db", "wind",
+    "waypoint_index",
+)
+"""The array fields of ``sim.engine.Trace`` a flight result carries (contracts.md, Trace)."""
+NOISE_MAP_ARRAYS: tuple[str, ...] = ("x_m", "y_m", "leq_db", "leq_dba", "lmax_db", "lmax_dba", "heard_steps")
+NOISE_MAP_SCALARS: tuple[str, ...] = ("mean_spl_db", "mean_spl_dba", "mean_swl_db", "n_steps", "duration_s")
 
 
 class InjectedFault(RuntimeError):
@@ -70,10 +88,77 @@ def evaluate_payload(
 
     if len(gains) != len(seeds):
         raise ValueError(f"gains and seeds must have the same length, got {len(gains)} and {len(seeds)}")
+    _raise_injected(seeds)
+    scen = _scenario(json.dumps(scenario, sort_keys=True))
+    results = evaluate(np.asarray(gains, dtype=np.float64), scen, np.asarray(seeds, dtype=np.int64))
+    return [r.to_dict() for r in results]
+
+
+def _raise_injected(seeds: list[int]) -> None:
     failing = _injected_failures()
     if failing and any(int(s) in failing for s in seeds):
         bad = [int(s) for s in seeds if int(s) in failing]
         raise InjectedFault(f"injected fault for seed(s) {bad}")
+
+
+def _scalar(value: Any) -> float | int | None:
+    """A JSON-safe scalar: NaN (a map nobody heard) becomes None, as JSON has no NaN."""
+    import math
+
+    if isinstance(value, int):
+        return value
+    x = float(value)
+    return x if math.isfinite(x) else None
+
+
+def flight_payload(scenario: dict[str, Any], gains: list[float], seed: int) -> dict[str, Any]:
+    """Fly one candidate with every step logged: evaluation, trace and ground noise map.
+
+    Args:
+        scenario: ``Scenario.to_dict()``.
+        gains: 15 gains.
+        seed: the gust seed.
+
+    Returns:
+        ``{"evaluation": Evaluation.to_dict(), "trace": {field: array}, "noise_map":
+        {array fields and scalar indicators}}``, arrays encoded by ``worker.codec.encode_array``.
+        The evaluation equals ``evaluate_payload`` for the same input (``simulate_trace``'s contract).
+
+    Raises:
+        ValueError: bad gains (or what ``sim.engine.simulate_trace`` raises).
+        InjectedFault: fault injection only (see the module docstring).
+    """
+    import numpy as np
+
+    from sim.acoustics.noise_map import ground_noise_map
+    from sim.engine import simulate_trace
+    from worker.codec import encode_array
+
+    _raise_injected([seed])
     scen = _scenario(json.dumps(scenario, sort_keys=True))
-    results = evaluate(np.asarray(gains, dtype=np.float64), scen, np.asarray(seeds, dtype=np.int64))
-    return [r.to_dict() for r in results]
+    trace = simulate_trace(np.asarray(gains, dtype=np.float64), scen, int(seed))
+    nmap = ground_noise_map(trace, scen.noise)
+    noise: dict[str, Any] = {name: encode_array(getattr(nmap, name)) for name in NOISE_MAP_ARRAYS}
+    noise.update({name: _scalar(getattr(nmap, name)) for name in NOISE_MAP_SCALARS})
+    return {
+        "evaluation": trace.evaluation.to_dict(),
+        "trace": {name: encode_array(getattr(trace, name)) for name in TRACE_FIELDS},
+        "noise_map": noise,
+    }
+
+
+def run_payload(
+    scenario: dict[str, Any], gains: list[list[float]], seeds: list[int], product: str = EVALUATION
+) -> list[dict[str, Any]]:
+    """The results of one task of ``product``, one per candidate, in input order.
+
+    Raises:
+        ValueError: an unknown product (or what the payload raises).
+    """
+    if product == EVALUATION:
+        return evaluate_payload(scenario, gains, seeds)
+    if product == FLIGHT:
+        if len(gains) != len(seeds):
+            raise ValueError(f"gains and seeds must have the same length, got {len(gains)} and {len(seeds)}")
+        return [flight_payload(scenario, g, int(s)) for g, s in zip(gains, seeds, strict=True)]
+    raise ValueError(f"product: unknown product {product!r}; use one of {', '.join(PRODUCTS)}")

@@ -1,6 +1,8 @@
-"""The worker task: ``evaluate_batch(scenario, gains, seeds) -> list[dict]`` (contracts.md).
+"""The worker task: ``evaluate_batch(scenario, gains, seeds, product) -> list[dict]`` (contracts.md).
 
-A thin task: JSON in, ``Evaluation.to_dict()`` per candidate out, no database.
+A thin task: JSON in, one result of ``product`` per candidate out (``worker.evaluate``), no
+database. ``product`` defaults to ``evaluation``, so a message sent before products existed
+(and adopted by a restarted scheduler) still runs.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ from typing import Any
 from celery import Task
 
 from worker.app import TASK_NAME, app
-from worker.evaluate import evaluate_payload
+from worker.evaluate import EVALUATION, run_payload
 
 DELIVERY_KEY = "hushtune:deliveries:{task_id}"
 
@@ -41,9 +43,16 @@ def _count_delivery(task: Task) -> int:
 
 @app.task(name=TASK_NAME, bind=True)
 def evaluate_batch(
-    self: Task, scenario: dict[str, Any], gains: list[list[float]], seeds: list[int]
+    self: Task,
+    scenario: dict[str, Any],
+    gains: list[list[float]],
+    seeds: list[int],
+    product: str = EVALUATION,
 ) -> list[dict]:
     """Simulate candidates ``gains`` (B x 15) with ``seeds`` (B) on ``scenario``; see contracts.md.
+
+    Returns:
+        One result of ``product`` per candidate (``worker.evaluate.run_payload``).
 
     Raises:
         RedeliveryLimit: this batch already killed workers too often; it is failed, not requeued.
@@ -52,4 +61,4 @@ def evaluate_batch(
     deliveries = _count_delivery(self)
     if deliveries > cap:
         raise RedeliveryLimit(f"batch delivered {deliveries} times (cap {cap}); giving up")
-    return evaluate_payload(scenario, gains, seeds)
+    return run_payload(scenario, gains, seeds, product)

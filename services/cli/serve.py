@@ -71,7 +71,7 @@ def handle(args: argparse.Namespace) -> int:
     scheduler = executor = thread = None
     if embedded:
         from services.executors import make_executor
-        from services.studies.engine import Scheduler
+        from services.studies.scheduler import Scheduler
 
         executor = make_executor(settings, workers=args.workers)
         scheduler = Scheduler(

@@ -162,7 +162,7 @@ def handle(args: argparse.Namespace) -> int:
     from services.executors import make_executor
     from services.store import StoreError
     from services.store.models import Study
-    from services.studies.engine import Scheduler
+    from services.studies.scheduler import Scheduler
     from services.studies.service import create_study, find_resumable, resume_study
 
     spec = build_spec(args)

@@ -1,4 +1,4 @@
-"""Executors: where evaluation batches run (``local`` process pool or ``celery`` fleet).
+"""Executors: where simulation tasks run (``local`` process pool or ``celery`` fleet).
 
 ``make_executor(settings)`` picks one from the settings; both follow the
 contract in ``services.executors.base`` and return identical results.
@@ -6,7 +6,8 @@ contract in ``services.executors.base`` and return identical results.
 
 from __future__ import annotations
 
-from services.executors.base import Executor, Item, Outcome
+from services.executors.base import EVALUATION, FLIGHT, Executor, Item, Outcome
+from services.executors.source import WorkSource
 from services.settings import Settings
 
 
@@ -30,4 +31,4 @@ def make_executor(settings: Settings, *, workers: int | None = None) -> Executor
     raise ValueError(f"executor: unknown executor {settings.executor!r}; use 'local' or 'celery'")
 
 
-__all__ = ["Executor", "Item", "Outcome", "make_executor"]
+__all__ = ["EVALUATION", "FLIGHT", "Executor", "Item", "Outcome", "WorkSource", "make_executor"]

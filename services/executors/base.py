@@ -1,46 +1,64 @@
-"""The executor contract: run evaluation batches somewhere and hand back per-trial outcomes.
+"""The executor contract: run simulation tasks somewhere and hand back per-item outcomes.
 
 Contract:
-- ``submit(scenario, items)`` queues candidates ``(trial_id, gains, seed)``,
-  split into chunks of at most ``chunk_size`` that taper towards the end of
-  the batch (``taper_sizes``), and returns ``{trial_id: task_id}``; it never
-  blocks on the evaluation itself.
-- ``poll(timeout)`` returns the outcomes that finished since the last call
-  (waiting at most ``timeout`` seconds for the first one). An outcome is an
-  evaluation dict (``Evaluation.to_dict()``) or an error string; a chunk that
-  raised yields one error outcome per trial in it.
-- ``adopt(tasks)`` takes over tasks another scheduler process sent (their ids
-  come from the trials table) and reports their outcomes like its own; it
-  returns the ids it could find still queued, running or finished. A restarted
-  scheduler thus collects a generation that kept running without it instead of
-  sending it again. Executors whose work dies with their process adopt nothing.
-- An executor may lose work (a worker killed, a broker restarted): it then
-  simply never reports it. The scheduler owns deadlines and retries, so
-  executors stay stateless and an outcome may also arrive twice or late.
-- Every executor calls ``worker.evaluate.evaluate_payload``, so the local and
-  the Celery paths return identical results for identical input.
+- ``submit(scenario, items, chunk_size, product=...)`` queues items ``(key, gains, seed)``
+  whose keys are opaque strings chosen by the caller (the scheduler uses ``trial:<id>`` and
+  ``baseline:<study id>``, other work sources their own prefix), and returns
+  ``{key: task_id}``; it never blocks on the work itself. The items of one call share a
+  product: ``evaluation`` (``Evaluation.to_dict()``, in chunks of at most ``chunk_size``
+  that taper towards the end of the batch, ``taper_sizes``) or ``flight`` (evaluation,
+  trace and noise map, ``worker.evaluate.flight_payload``; one item per task).
+- ``poll(timeout)`` returns the outcomes that finished since the last call (waiting at
+  most ``timeout`` seconds for the first one). An outcome carries a result dict or an
+  error string; a task that raised yields one error outcome per item in it.
+- ``adopt(tasks)`` takes over tasks another scheduler process sent (their ids come from
+  the database) and reports their outcomes like its own; it returns the ids it could find
+  still queued, running or finished. A restarted scheduler thus collects a generation
+  that kept running without it instead of sending it again. Executors whose work dies
+  with their process adopt nothing.
+- ``forget(task_ids)`` stops tracking exactly those tasks; one executor is shared by the
+  scheduler and its work sources, so nobody forgets what it did not send. ``close()``
+  drops everything.
+- An executor may lose work (a worker killed, a broker restarted): it then simply never
+  reports it. The caller owns deadlines and retries, so executors stay stateless and an
+  outcome may also arrive twice or late.
+- Every executor calls ``worker.evaluate.run_payload``, so all paths return identical
+  results for identical input.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-Item = tuple[int, list[float], int]
-"""One candidate to evaluate: (trial id, 15 gains, seed)."""
+from worker.evaluate import EVALUATION, FLIGHT, PRODUCTS
+
+Item = tuple[str, list[float], int]
+"""One candidate: (caller's key, 15 gains, seed)."""
 
 
 @dataclass(frozen=True)
 class Outcome:
-    """The result of one candidate: exactly one of ``evaluation`` and ``error`` is set."""
+    """The outcome of one item: exactly one of ``result`` and ``error`` is set."""
 
-    trial_id: int
+    key: str
     task_id: str
-    evaluation: dict[str, Any] | None = None
+    result: dict[str, Any] | None = None
     error: str | None = None
     worker: str | None = None
+
+
+def check_product(product: str) -> str:
+    """Return ``product`` if it is known.
+
+    Raises:
+        ValueError: an unknown product, naming the known ones.
+    """
+    if product not in PRODUCTS:
+        raise ValueError(f"product: unknown product {product!r}; use one of {', '.join(PRODUCTS)}")
+    return product
 
 
 def taper_sizes(n: int, chunk_size: int, parallelism: int) -> list[int]:
@@ -90,8 +108,19 @@ class Executor(ABC):
         self.parallelism = parallelism
         self.taper = taper
 
-    def chunks(self, items: Sequence[Item], chunk_size: int | None) -> list[list[Item]]:
-        """Split ``items`` into tapered chunks of at most ``chunk_size`` (default ``self.chunk_size``)."""
+    def chunks(
+        self, items: Sequence[Item], chunk_size: int | None, product: str = EVALUATION
+    ) -> list[list[Item]]:
+        """Split ``items`` into tapered chunks of at most ``chunk_size`` (default ``self.chunk_size``).
+
+        Flights go one per task: each is a whole logged mission plus a noise map (seconds of
+        work and a result of megabytes), so batching them gains nothing and delays the first.
+
+        Raises:
+            ValueError: an unknown product.
+        """
+        if check_product(product) == FLIGHT:
+            return [[item] for item in items]
         cap = chunk_size or self.chunk_size
         n = len(items)
         if self.taper:
@@ -107,24 +136,29 @@ class Executor(ABC):
 
     @abstractmethod
     def submit(
-        self, scenario: dict[str, Any], items: Sequence[Item], chunk_size: int | None = None
-    ) -> dict[int, str]:
-        """Queue ``items``; return the task id each trial was sent in."""
+        self,
+        scenario: dict[str, Any],
+        items: Sequence[Item],
+        chunk_size: int | None = None,
+        *,
+        product: str = EVALUATION,
+    ) -> dict[str, str]:
+        """Queue ``items`` (one product); return the task id each key was sent in."""
 
     @abstractmethod
     def poll(self, timeout: float) -> list[Outcome]:
         """Outcomes finished since the last call, waiting up to ``timeout`` s for the first."""
 
-    def adopt(self, tasks: dict[str, list[int]]) -> set[str]:
-        """Track tasks sent by an earlier process (task id -> its trial ids); return those found.
+    def adopt(self, tasks: dict[str, list[str]]) -> set[str]:
+        """Track tasks sent by an earlier process (task id -> its keys, in order); return those found.
 
         The default finds none: a process pool's work dies with the scheduler that owned it.
         """
         return set()
 
     @abstractmethod
-    def forget(self, task_ids: Sequence[str] | None = None) -> None:
-        """Stop tracking some (or all) outstanding tasks; their outcomes are never reported."""
+    def forget(self, task_ids: Iterable[str]) -> None:
+        """Stop tracking these tasks (unknown ids are ignored); their outcomes are never reported."""
 
     @property
     @abstractmethod
@@ -132,7 +166,7 @@ class Executor(ABC):
         """Number of tasks submitted and not yet reported or forgotten."""
 
     def close(self) -> None:  # noqa: B027 - optional hook
-        """Release processes and connections."""
+        """Forget every task and release processes and connections."""
 
     def __enter__(self) -> Executor:
         return self

@@ -1,7 +1,7 @@
 """The Celery executor: chunks go to ``worker.tasks.evaluate_batch`` over Redis.
 
 Nothing here needs the workers to know the database: a task carries the
-scenario as JSON, the gains and the seeds, and returns evaluations as JSON.
+scenario as JSON, the gains, the seeds and the product, and returns results as JSON.
 Broker or backend hiccups (a Redis restart) are not errors here: a chunk that
 cannot be sent or whose result vanished is simply never reported, and the
 scheduler re-dispatches it when its deadline passes.
@@ -13,10 +13,10 @@ import contextlib
 import logging
 import time
 import uuid
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from typing import Any
 
-from services.executors.base import Executor, Item, Outcome
+from services.executors.base import EVALUATION, Executor, Item, Outcome
 
 log = logging.getLogger(__name__)
 
@@ -59,20 +59,25 @@ class CeleryExecutor(Executor):
         }
         self._task_name = TASK_NAME
         self._queue = QUEUE
-        self._pending: dict[str, tuple[Any, list[int]]] = {}
+        self._pending: dict[str, tuple[Any, list[str]]] = {}
         self.poll_step_s = poll_step_s
 
     def submit(
-        self, scenario: dict[str, Any], items: Sequence[Item], chunk_size: int | None = None
-    ) -> dict[int, str]:
-        assigned: dict[int, str] = {}
-        for chunk in self.chunks(items, chunk_size):
+        self,
+        scenario: dict[str, Any],
+        items: Sequence[Item],
+        chunk_size: int | None = None,
+        *,
+        product: str = EVALUATION,
+    ) -> dict[str, str]:
+        assigned: dict[str, str] = {}
+        for chunk in self.chunks(items, chunk_size, product):
             task_id = uuid.uuid4().hex
-            ids = [tid for tid, _, _ in chunk]
+            keys = [key for key, _, _ in chunk]
             try:
                 result = self.app.send_task(
                     self._task_name,
-                    args=[scenario, [g for _, g, _ in chunk], [s for _, _, s in chunk]],
+                    args=[scenario, [g for _, g, _ in chunk], [s for _, _, s in chunk], product],
                     task_id=task_id,
                     queue=self._queue,
                     retry=True,
@@ -80,11 +85,11 @@ class CeleryExecutor(Executor):
             except Exception as exc:  # broker down: the deadline will re-dispatch
                 log.warning("could not publish task %s: %s", task_id, exc)
                 result = self.app.AsyncResult(task_id)
-            self._pending[task_id] = (result, ids)
-            assigned.update(dict.fromkeys(ids, task_id))
+            self._pending[task_id] = (result, keys)
+            assigned.update(dict.fromkeys(keys, task_id))
         return assigned
 
-    def adopt(self, tasks: dict[str, list[int]]) -> set[str]:
+    def adopt(self, tasks: dict[str, list[str]]) -> set[str]:
         """Take over tasks an earlier scheduler sent, if the broker or backend still knows them.
 
         A task is known if its message waits in the queue, is held (unacknowledged) by a
@@ -158,18 +163,18 @@ class CeleryExecutor(Executor):
             log.debug("results unavailable: %s", exc)
             return out
         for task_id, meta in metas.items():
-            result, ids = self._pending[task_id]
+            result, keys = self._pending[task_id]
             state = meta.get("status")
             if state == "SUCCESS":
-                evals = meta.get("result")
+                results = meta.get("result")
                 worker = meta.get("worker")
                 del self._pending[task_id]
-                if not isinstance(evals, list) or len(evals) != len(ids):
-                    out.extend(Outcome(t, task_id, error="malformed worker result") for t in ids)
+                if not isinstance(results, list) or len(results) != len(keys):
+                    out.extend(Outcome(k, task_id, error="malformed worker result") for k in keys)
                 else:
                     out.extend(
-                        Outcome(t, task_id, evaluation=e, worker=worker)
-                        for t, e in zip(ids, evals, strict=True)
+                        Outcome(k, task_id, result=r, worker=worker)
+                        for k, r in zip(keys, results, strict=True)
                     )
                 self._forget_result(result)
             elif state in ("FAILURE", "REVOKED", "REJECTED"):
@@ -179,7 +184,7 @@ class CeleryExecutor(Executor):
                     msg = f"{err.get('exc_type', 'Error')}: {err.get('exc_message', '')}"
                 else:
                     msg = str(err)
-                out.extend(Outcome(t, task_id, error=msg, worker=meta.get("worker")) for t in ids)
+                out.extend(Outcome(k, task_id, error=msg, worker=meta.get("worker")) for k in keys)
                 self._forget_result(result)
         return out
 
@@ -188,12 +193,11 @@ class CeleryExecutor(Executor):
         with contextlib.suppress(Exception):
             result.forget()
 
-    def forget(self, task_ids: Sequence[str] | None = None) -> None:
-        keys = list(self._pending) if task_ids is None else [t for t in task_ids if t in self._pending]
-        for key in keys:
-            result, _ = self._pending.pop(key)
-            # Not revoked: a superseded batch that still finishes is harmless (finished is final).
-            del result
+    def forget(self, task_ids: Iterable[str]) -> None:
+        # Not revoked: a superseded batch that still finishes is harmless (finished is final);
+        # its result expires from the backend with ``result_expires``.
+        for task_id in task_ids:
+            self._pending.pop(task_id, None)
 
     @property
     def outstanding(self) -> int:

@@ -11,12 +11,12 @@ import multiprocessing
 import os
 import socket
 import uuid
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from services.executors.base import Executor, Item, Outcome
+from services.executors.base import EVALUATION, Executor, Item, Outcome
 
 
 def _init_worker() -> None:
@@ -40,11 +40,11 @@ def _warm() -> None:
 
 
 def _run_chunk(
-    scenario: dict[str, Any], gains: list[list[float]], seeds: list[int]
+    scenario: dict[str, Any], gains: list[list[float]], seeds: list[int], product: str
 ) -> tuple[str, list[dict]]:
-    from worker.evaluate import evaluate_payload
+    from worker.evaluate import run_payload
 
-    return f"local@{socket.gethostname()}:{os.getpid()}", evaluate_payload(scenario, gains, seeds)
+    return f"local@{socket.gethostname()}:{os.getpid()}", run_payload(scenario, gains, seeds, product)
 
 
 class LocalExecutor(Executor):
@@ -65,7 +65,7 @@ class LocalExecutor(Executor):
         self.workers = workers or os.cpu_count() or 1
         super().__init__(chunk_size, parallelism=self.workers, taper=taper)
         self._pool: ProcessPoolExecutor | None = None
-        self._futures: dict[Future[Any], tuple[str, list[int]]] = {}
+        self._futures: dict[Future[Any], tuple[str, list[str]]] = {}
         if eager:
             # Start the processes now: they load the simulator while the caller is still
             # importing optimizers and opening the database.
@@ -80,22 +80,28 @@ class LocalExecutor(Executor):
         return self._pool
 
     def submit(
-        self, scenario: dict[str, Any], items: Sequence[Item], chunk_size: int | None = None
-    ) -> dict[int, str]:
+        self,
+        scenario: dict[str, Any],
+        items: Sequence[Item],
+        chunk_size: int | None = None,
+        *,
+        product: str = EVALUATION,
+    ) -> dict[str, str]:
+        chunks = self.chunks(items, chunk_size, product)
         pool = self._ensure_pool()
-        assigned: dict[int, str] = {}
-        for chunk in self.chunks(items, chunk_size):
+        assigned: dict[str, str] = {}
+        for chunk in chunks:
             task_id = uuid.uuid4().hex
-            ids = [tid for tid, _, _ in chunk]
-            args = (scenario, [g for _, g, _ in chunk], [s for _, _, s in chunk])
+            keys = [key for key, _, _ in chunk]
+            args = (scenario, [g for _, g, _ in chunk], [s for _, _, s in chunk], product)
             try:
                 fut = pool.submit(_run_chunk, *args)
             except BrokenProcessPool:  # a pool process died since the last poll: start afresh
                 self._discard_pool()
                 pool = self._ensure_pool()
                 fut = pool.submit(_run_chunk, *args)
-            self._futures[fut] = (task_id, ids)
-            assigned.update(dict.fromkeys(ids, task_id))
+            self._futures[fut] = (task_id, keys)
+            assigned.update(dict.fromkeys(keys, task_id))
         return assigned
 
     def poll(self, timeout: float) -> list[Outcome]:
@@ -105,17 +111,17 @@ class LocalExecutor(Executor):
         out: list[Outcome] = []
         broken = False
         for fut in done:
-            task_id, ids = self._futures.pop(fut)
+            task_id, keys = self._futures.pop(fut)
             exc = fut.exception()
             if exc is None:
-                worker, evals = fut.result()
+                worker, results = fut.result()
                 out.extend(
-                    Outcome(t, task_id, evaluation=e, worker=worker) for t, e in zip(ids, evals, strict=True)
+                    Outcome(k, task_id, result=r, worker=worker) for k, r in zip(keys, results, strict=True)
                 )
             else:
                 broken = broken or isinstance(exc, BrokenProcessPool)
                 msg = f"{type(exc).__name__}: {exc}"
-                out.extend(Outcome(t, task_id, error=msg) for t in ids)
+                out.extend(Outcome(k, task_id, error=msg) for k in keys)
         if broken:
             # A pool process died (killed or crashed): every other future fails too; start afresh.
             self._discard_pool()
@@ -126,10 +132,10 @@ class LocalExecutor(Executor):
             self._pool.shutdown(wait=False, cancel_futures=True)
             self._pool = None
 
-    def forget(self, task_ids: Sequence[str] | None = None) -> None:
-        keep = None if task_ids is None else set(task_ids)
+    def forget(self, task_ids: Iterable[str]) -> None:
+        drop = set(task_ids)
         for fut, (task_id, _) in list(self._futures.items()):
-            if keep is None or task_id in keep:
+            if task_id in drop:
                 fut.cancel()
                 del self._futures[fut]
 
@@ -138,7 +144,9 @@ class LocalExecutor(Executor):
         return len(self._futures)
 
     def close(self) -> None:
-        self.forget()
+        for fut in self._futures:
+            fut.cancel()
+        self._futures.clear()
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None

@@ -142,7 +142,7 @@ class Study(Base):
 
     ``lease_owner``/``lease_expires_at`` implement the scheduler lease: a
     scheduler drives a study only while it holds an unexpired lease, and every
-    write of the scheduler is fenced on ``lease_owner`` (services.studies.engine).
+    write of the scheduler is fenced on ``lease_owner`` (services.studies.scheduler).
     """
 
     __tablename__ = "studies"

@@ -20,7 +20,8 @@ import datetime as dt
 from sqlalchemy import or_, select, update
 from sqlalchemy.orm import Session
 
-from services.store.models import RUNNABLE_STATUSES, Study, utcnow
+from hushtune.names import RUNNABLE_STUDY_STATUSES, StudyStatus
+from services.store.models import Study, utcnow
 
 
 class LeaseLost(Exception):
@@ -32,7 +33,7 @@ def runnable_study_ids(session: Session, limit: int = 20, only: list[int] | None
     now = utcnow()
     stmt = (
         select(Study.id)
-        .where(Study.status.in_(RUNNABLE_STATUSES))
+        .where(Study.status.in_(RUNNABLE_STUDY_STATUSES))
         .where(or_(Study.lease_owner.is_(None), Study.lease_expires_at < now))
         .order_by(Study.created_at, Study.id)
         .limit(limit)
@@ -44,7 +45,7 @@ def runnable_study_ids(session: Session, limit: int = 20, only: list[int] | None
 
 def has_runnable(session: Session, only: list[int] | None = None) -> bool:
     """Whether any study is queued or running, whoever holds its lease."""
-    stmt = select(Study.id).where(Study.status.in_(RUNNABLE_STATUSES)).limit(1)
+    stmt = select(Study.id).where(Study.status.in_(RUNNABLE_STUDY_STATUSES)).limit(1)
     if only is not None:
         stmt = stmt.where(Study.id.in_(only))
     return session.scalar(stmt) is not None
@@ -56,13 +57,13 @@ def acquire(session: Session, study_id: int, owner: str, ttl_s: float) -> bool:
     result = session.execute(
         update(Study)
         .where(Study.id == study_id)
-        .where(Study.status.in_(RUNNABLE_STATUSES))
+        .where(Study.status.in_(RUNNABLE_STUDY_STATUSES))
         .where(or_(Study.lease_owner.is_(None), Study.lease_owner == owner, Study.lease_expires_at < now))
         .values(
             lease_owner=owner,
             lease_expires_at=now + dt.timedelta(seconds=ttl_s),
             heartbeat_at=now,
-            status="running",
+            status=StudyStatus.RUNNING,
         )
         .execution_options(synchronize_session=False)
     )

@@ -1,9 +1,10 @@
-"""Writing outcomes into trials, idempotently, and the best controller of a study.
+"""Writing outcomes into trials and the study's baseline, idempotently; the best controller.
 
 Contract (the optuna ``skip_if_finished`` habit): a trial that is already
 ``complete`` or ``failed`` is final; writing it again is a no-op that returns
 False, so a late or duplicated result is never overwritten or double-counted.
 The budget counters on the study move in the same transaction as the trial.
+The baseline is written once (``store_baseline``) and never changes afterwards.
 """
 
 from __future__ import annotations
@@ -13,15 +14,8 @@ from typing import Any
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from services.store.models import (
-    FINAL_TRIAL_STATUSES,
-    METRIC_NAMES,
-    TERM_NAMES,
-    Controller,
-    Study,
-    Trial,
-    utcnow,
-)
+from hushtune.names import FINAL_TRIAL_STATUSES, METRIC_NAMES, TERM_NAMES, TrialStatus
+from services.store.models import Controller, Study, Trial, utcnow
 from services.store.queries import best_trial
 
 
@@ -56,7 +50,7 @@ def complete_trial(
         return False
     for key, value in evaluation_columns(evaluation).items():
         setattr(trial, key, value)
-    trial.status = "complete"
+    trial.status = TrialStatus.COMPLETE
     trial.error = None
     trial.worker = worker
     trial.completed_at = utcnow()
@@ -76,12 +70,61 @@ def fail_trial(session: Session, study: Study, trial: Trial, error: str, penalty
     """
     if trial.status in FINAL_TRIAL_STATUSES:
         return False
-    trial.status = "failed"
+    trial.status = TrialStatus.FAILED
     trial.error = error[:4000]
     trial.cost = float(penalty)
     trial.completed_at = utcnow()
     trial.elapsed_s = study.active_seconds
     study.n_failed += 1
+    return True
+
+
+def count_failure(trial: Trial, error: str) -> bool:
+    """Count one failed dispatch of a trial and set it ``pending`` for a re-dispatch.
+
+    Returns False (and writes nothing) if the trial is already final.
+    """
+    if trial.status in FINAL_TRIAL_STATUSES:
+        return False
+    trial.failures += 1
+    trial.error = error[:4000]
+    trial.status = TrialStatus.PENDING
+    return True
+
+
+def store_baseline(
+    study: Study,
+    gains: list[float],
+    seed: int,
+    *,
+    evaluation: dict[str, Any] | None = None,
+    error: str | None = None,
+) -> bool:
+    """Store the study's baseline once: its warm start (or the manual gains) on the study's scenario.
+
+    ``{"source": "warm_start" | "manual", "gains", "seed", "evaluation": Evaluation.to_dict()}``,
+    or ``"error"`` instead of ``"evaluation"`` when it failed for good.
+
+    Returns:
+        False (and nothing written) if the study already has a baseline.
+
+    Raises:
+        ValueError: not exactly one of ``evaluation`` and ``error``.
+    """
+    if (evaluation is None) == (error is None):
+        raise ValueError("store_baseline takes exactly one of evaluation and error")
+    if study.baseline is not None:
+        return False
+    value: dict[str, Any] = {
+        "source": "warm_start" if study.warm_start_gains is not None else "manual",
+        "gains": [float(g) for g in gains],
+        "seed": int(seed),
+    }
+    if evaluation is not None:
+        value["evaluation"] = evaluation
+    else:
+        value["error"] = str(error)[:4000]
+    study.baseline = value
     return True
 
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from services.executors.local import LocalExecutor
 from services.store.db import Store
-from services.studies.engine import Scheduler
+from services.studies.scheduler import Scheduler
 
 API = "/api/v1"
 BUDGET = 16

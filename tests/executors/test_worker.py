@@ -74,15 +74,16 @@ def test_worker_drains_on_sigterm(redis_url: str, tmp_path) -> None:  # type: ig
         assert wait_for(lambda: log.exists() and b"ready." in log.read_bytes(), 60, 0.1), log.read_text()
         ex = CeleryExecutor(redis_url, chunk_size=40, taper=False)  # one batch of 40
         g = [float(v) for v in named_gains("manual")]
-        assigned = ex.submit(Scenario.default().to_dict(), [(i, g, i) for i in range(40)])  # ~2 s of flights
-        task_id = assigned[0]
+        items = [(f"t:{i}", g, i) for i in range(40)]  # ~2 s of flights
+        assigned = ex.submit(Scenario.default().to_dict(), items)
+        task_id = assigned["t:0"]
         # SIGTERM once the batch runs (a batch received but not started is requeued instead).
         started = lambda: ex.app.backend.get_task_meta(task_id).get("status") == "STARTED"  # noqa: E731
         assert wait_for(started, 60, 0.01)
         os.kill(proc.pid, signal.SIGTERM)  # mid-batch
         got: list = []
         assert wait_for(lambda: bool(got.extend(ex.poll(0.2))) or len(got) == 40, 90, 0.0)
-        assert all(o.evaluation is not None for o in got)  # the running batch finished and was stored
+        assert all(o.result is not None for o in got)  # the running batch finished and was stored
         assert proc.wait(timeout=60) == 0  # then a clean exit
         ex.close()
     finally:

@@ -20,7 +20,7 @@ from sqlalchemy import func, select
 from services.executors.celery_executor import CeleryExecutor
 from services.store import Store
 from services.store.models import Study, Trial
-from services.studies.engine import Scheduler
+from services.studies.scheduler import Scheduler
 from services.studies.service import create_study
 from services.studies.testing import celery_workers, hushtune, kill9, python_env, short_spec, stop, wait_for
 

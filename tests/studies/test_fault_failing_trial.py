@@ -8,7 +8,7 @@ from sqlalchemy import select
 from services.executors.local import LocalExecutor
 from services.store import Store
 from services.store.models import Study, Trial
-from services.studies.engine import Scheduler, trial_seed
+from services.studies.scheduler import Scheduler, trial_seed
 from services.studies.service import create_study
 from services.studies.testing import short_spec
 from worker.evaluate import FAULT_ENV

@@ -17,7 +17,7 @@ from services.executors.local import LocalExecutor
 from services.optimizers import ALGORITHMS
 from services.store.models import Study, Trial
 from services.store.testing import migrated_store
-from services.studies.engine import Scheduler
+from services.studies.scheduler import Scheduler
 from services.studies.service import create_study
 from services.studies.testing import hushtune, kill9, python_env, short_spec, stop
 

@@ -10,7 +10,7 @@ import sim.cost
 from services.executors.local import LocalExecutor
 from services.store import Store
 from services.store.models import Controller, Study, Trial
-from services.studies.engine import Scheduler, trial_seed
+from services.studies.scheduler import Scheduler, trial_seed
 from services.studies.service import cancel_study, create_study, pause_study, resume_study
 from services.studies.testing import short_spec
 

@@ -34,7 +34,7 @@ import socket
 import threading
 import time
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -43,6 +43,7 @@ from sqlalchemy import insert, select, update
 
 from hushtune.names import N_GAINS
 from services.executors.base import Executor, Outcome
+from services.executors.source import DISPATCH_EVERY_S, WorkSource
 from services.store.db import Store, StoreError, StoreUnavailable
 from services.store.models import FINAL_TRIAL_STATUSES, Study, Trial, utcnow
 from services.studies import lease as leases
@@ -50,6 +51,16 @@ from services.studies.records import complete_trial, fail_trial, store_best_cont
 from services.studies.spec import StudySpec, parse_spec
 
 log = logging.getLogger(__name__)
+
+TRIAL_PREFIX = "trial:"
+"""Executor keys of trials: ``trial:<trial id>``."""
+BASELINE_PREFIX = "baseline:"
+"""Executor key of a study's baseline: ``baseline:<study id>``."""
+
+
+def trial_key(trial_id: int) -> str:
+    """The executor key of trial ``trial_id``."""
+    return f"{TRIAL_PREFIX}{trial_id}"
 
 
 def trial_seed(study_seed: int, number: int, seeding: str) -> int:
@@ -61,6 +72,22 @@ def trial_seed(study_seed: int, number: int, seeding: str) -> int:
     if seeding == "common":
         return int(study_seed)
     return int(np.random.SeedSequence((int(study_seed), int(number))).generate_state(1)[0] & 0x7FFFFFFF)
+
+
+def _check_prefixes(prefixes: list[str]) -> None:
+    """Refuse source prefixes that are empty, or that one key could match twice.
+
+    Raises:
+        ValueError: naming the offending prefix.
+    """
+    taken = [TRIAL_PREFIX, BASELINE_PREFIX]
+    for p in prefixes:
+        if not p:
+            raise ValueError("sources: a work source needs a non-empty key prefix")
+        clash = [q for q in taken if p.startswith(q) or q.startswith(p)]
+        if clash:
+            raise ValueError(f"sources: prefix {p!r} overlaps {clash[0]!r}")
+        taken.append(p)
 
 
 @dataclass(frozen=True)
@@ -96,6 +123,11 @@ class _Slot:
     sent_until: dt.datetime | None = None
     """On resume: that dispatch's deadline (``trials.deadline_at``)."""
 
+    @property
+    def key(self) -> str:
+        """The executor key of this trial."""
+        return trial_key(self.trial_id)
+
 
 @dataclass
 class _Ctx:
@@ -125,6 +157,12 @@ class Scheduler:
         on_progress: called with a `Progress` after each ingest.
         pause_on_stop: when ``stop`` is requested, pause the study (embedded
             ``hushtune tune``) instead of only releasing the lease for another scheduler.
+        sources: other work sharing the executor (``services.executors.source``); each is
+            dispatched at least every ``DISPATCH_EVERY_S`` while the scheduler runs and gets
+            the outcomes whose key starts with its prefix.
+
+    Raises:
+        ValueError: a bad setting, or a source prefix that is empty or overlaps another.
     """
 
     def __init__(
@@ -140,6 +178,7 @@ class Scheduler:
         chunk_size: int | None = None,
         on_progress: Callable[[Progress], None] | None = None,
         pause_on_stop: bool = False,
+        sources: Sequence[WorkSource] = (),
     ) -> None:
         if max_attempts < 1:
             raise ValueError(f"max_attempts must be >= 1, got {max_attempts}")
@@ -157,6 +196,11 @@ class Scheduler:
         self.pause_on_stop = pause_on_stop
         self.stop_event = threading.Event()
         self._heartbeat_every = max(min(lease_ttl_s / 3.0, 1.0), 0.05)
+        self.sources = tuple(sources)
+        _check_prefixes([src.prefix for src in self.sources])
+        self._tasks: set[str] = set()
+        """Task ids this scheduler submitted or adopted for its studies (and may forget)."""
+        self._next_dispatch = 0.0
 
     # ------------------------------------------------------------------ outer loop
     def run(
@@ -184,7 +228,7 @@ class Scheduler:
                     waiting = bool(candidates) or leases.has_runnable(s, only=study_ids)
             except StoreUnavailable as exc:
                 log.warning("database unavailable (%s); retrying", exc)
-                self.stop_event.wait(min(self.poll_interval_s, 1.0))
+                self._idle(min(self.poll_interval_s, 1.0))
                 continue
             driven = False
             for sid in candidates:
@@ -196,8 +240,8 @@ class Scheduler:
                     # A database error that is not a lost connection: keep the scheduler alive;
                     # the study is retried from its committed state once its lease expires.
                     log.exception("study %s: database error; will retry", sid)
-                    self.executor.forget()
-                    self.stop_event.wait(self.poll_interval_s)
+                    self._forget_own()
+                    self._idle(self.poll_interval_s)
                     break
                 if outcome != "not_acquired":
                     driven = True
@@ -205,11 +249,64 @@ class Scheduler:
             if not driven:
                 if until_idle and not waiting:
                     return
-                self.stop_event.wait(self.poll_interval_s)
+                self._idle(self.poll_interval_s)
 
     def stop(self) -> None:
         """Ask the loop to stop at the next check (safe from a signal handler)."""
         self.stop_event.set()
+
+    # ------------------------------------------------------------------ the shared executor
+    def _pump(self, timeout: float) -> list[Outcome]:
+        """Dispatch the sources when due, poll the executor, route outcomes; return the scheduler's.
+
+        Waits at most ``timeout`` seconds (also when nothing is outstanding, so the callers'
+        loops never spin).
+        """
+        if self.sources and time.monotonic() >= self._next_dispatch:
+            for src in self.sources:
+                src.dispatch(self.executor)
+            self._next_dispatch = time.monotonic() + DISPATCH_EVERY_S
+        if self.executor.outstanding:
+            outcomes = self.executor.poll(timeout=timeout)
+        else:
+            self.stop_event.wait(timeout)
+            outcomes = []
+        return self._route(outcomes) if outcomes else outcomes
+
+    def _route(self, outcomes: list[Outcome]) -> list[Outcome]:
+        """Hand each source its outcomes (by key prefix); return the scheduler's own."""
+        own: list[Outcome] = []
+        theirs: dict[int, list[Outcome]] = {}
+        for out in outcomes:
+            if out.key.startswith((TRIAL_PREFIX, BASELINE_PREFIX)):
+                own.append(out)
+                self._tasks.discard(out.task_id)
+                continue
+            for i, src in enumerate(self.sources):
+                if out.key.startswith(src.prefix):
+                    theirs.setdefault(i, []).append(out)
+                    break
+            else:
+                log.warning("outcome for unknown key %r dropped", out.key)
+        for i, batch in theirs.items():
+            self.sources[i].accept(batch)
+        return own
+
+    def _idle(self, seconds: float) -> bool:
+        """Serve the sources for ``seconds`` (instead of sleeping); True if a stop was requested."""
+        end = time.monotonic() + seconds
+        while not self.stop_event.is_set():
+            left = end - time.monotonic()
+            if left <= 0:
+                return False
+            self._pump(min(left, DISPATCH_EVERY_S))  # a study's stale outcomes: its tasks are forgotten
+        return True
+
+    def _forget_own(self) -> None:
+        """Forget the tasks of this scheduler's studies, and only those (sources keep theirs)."""
+        if self._tasks:
+            self.executor.forget(sorted(self._tasks))
+            self._tasks.clear()
 
     # ------------------------------------------------------------------ one study
     def drive(self, study_id: int) -> str:
@@ -228,12 +325,12 @@ class Scheduler:
                 # start over from the committed state once it is back: the same path as a
                 # scheduler restart, so nothing is lost or doubled.
                 log.warning("study %s: database unavailable (%s); recovering", study_id, exc)
-                self.executor.forget()
-                if self.stop_event.wait(backoff):
+                self._forget_own()
+                if self._idle(backoff):
                     return "stopped"
                 backoff = min(backoff * 2, 5.0)
             except leases.LeaseLost:
-                self.executor.forget()
+                self._forget_own()
                 return "lost_lease"
 
     def _drive(self, study_id: int) -> str:
@@ -252,7 +349,7 @@ class Scheduler:
                 study.finished_at = utcnow()
                 leases.release(s, study_id, self.name)
                 return "failed"
-        self.executor.forget()
+        self._forget_own()
         while True:
             try:
                 outcome = self._step(ctx)
@@ -266,7 +363,7 @@ class Scheduler:
                 return outcome
 
     def _fail_study(self, ctx: _Ctx, error: str) -> None:
-        self.executor.forget()
+        self._forget_own()
         with self.store.transaction(write=True) as s:
             study = self._fence(s, ctx)
             study.error = error[:4000]
@@ -346,7 +443,8 @@ class Scheduler:
         for sl in slots:
             if sl.sent_as and sl.sent_until is not None and sl.sent_until > now:
                 tasks.setdefault(sl.sent_as, []).append(sl)
-        found = self.executor.adopt({t: [sl.trial_id for sl in group] for t, group in tasks.items()})
+        found = self.executor.adopt({t: [sl.key for sl in group] for t, group in tasks.items()})
+        self._tasks.update(found)
         adopted: set[int] = set()
         for task_id in found:
             for sl in tasks[task_id]:
@@ -511,15 +609,16 @@ class Scheduler:
         """Hand slots to the executor: together in chunks, or alone when retried after a failure."""
         together = [sl for sl in slots if not sl.retry_alone]
         alone = [sl for sl in slots if sl.retry_alone]
-        assigned: dict[int, str] = {}
+        assigned: dict[str, str] = {}
         if together:
-            items = [(sl.trial_id, sl.gains, sl.seed) for sl in together]
+            items = [(sl.key, sl.gains, sl.seed) for sl in together]
             assigned.update(self.executor.submit(ctx.scenario, items, self.chunk_size))
         for sl in alone:
-            assigned.update(self.executor.submit(ctx.scenario, [(sl.trial_id, sl.gains, sl.seed)], 1))
+            assigned.update(self.executor.submit(ctx.scenario, [(sl.key, sl.gains, sl.seed)], 1))
+        self._tasks.update(assigned.values())
         deadline = time.monotonic() + self.batch_deadline_s
         for sl in slots:
-            sl.task_id = assigned[sl.trial_id]
+            sl.task_id = assigned[sl.key]
             sl.deadline = deadline
         self._record_tasks(ctx, slots)
 
@@ -550,26 +649,28 @@ class Scheduler:
 
     def _evaluate(self, ctx: _Ctx, slots: list[_Slot]) -> str | None:
         """Wait until every slot of the generation is final; None, or a stop reason."""
-        by_id = {sl.trial_id: sl for sl in slots}
+        by_key = {sl.key: sl for sl in slots}
         last_beat = time.monotonic()
         while not all(sl.final for sl in slots):
-            outcomes = self.executor.poll(timeout=min(self._heartbeat_every, 0.25))
+            outcomes = self._pump(min(self._heartbeat_every, DISPATCH_EVERY_S))
             now = time.monotonic()
             expired = [sl for sl in slots if not sl.final and sl.task_id is not None and now > sl.deadline]
             if expired:
-                self.executor.forget(sorted({sl.task_id for sl in expired if sl.task_id}))
+                gone = sorted({sl.task_id for sl in expired if sl.task_id})
+                self.executor.forget(gone)
+                self._tasks.difference_update(gone)
                 for sl in expired:
                     sl.last_error = f"no result within the batch deadline of {self.batch_deadline_s:g} s"
                     sl.task_id = None
-            relevant = [o for o in outcomes if o.trial_id in by_id and not by_id[o.trial_id].final]
+            relevant = [o for o in outcomes if o.key in by_key and not by_key[o.key].final]
             if not (relevant or expired or now - last_beat >= self._heartbeat_every):
                 continue
-            retry, status = self._ingest(ctx, by_id, relevant, expired)
+            retry, status = self._ingest(ctx, by_key, relevant, expired)
             last_beat = time.monotonic()
             if (status in ("paused", "cancelled") or self.stop_event.is_set()) and not all(
                 sl.final for sl in slots
             ):
-                self.executor.forget()
+                self._forget_own()
                 stop = self._step_control(ctx)
                 if stop is not None:
                     return stop
@@ -585,7 +686,7 @@ class Scheduler:
             return self._control(s, study, ctx)
 
     def _ingest(
-        self, ctx: _Ctx, by_id: dict[int, _Slot], outcomes: list[Outcome], expired: list[_Slot]
+        self, ctx: _Ctx, by_key: dict[str, _Slot], outcomes: list[Outcome], expired: list[_Slot]
     ) -> tuple[list[_Slot], str]:
         """Write outcomes and failures in one fenced transaction.
 
@@ -598,19 +699,19 @@ class Scheduler:
             status = study.status
             penalty = ctx.spec.failure_penalty
             seen: set[int] = set()
-            ids = {o.trial_id for o in outcomes} | {sl.trial_id for sl in expired}
+            ids = {by_key[o.key].trial_id for o in outcomes} | {sl.trial_id for sl in expired}
             rows = {t.id: t for t in s.scalars(select(Trial).where(Trial.id.in_(ids)))} if ids else {}
             for out in outcomes:
-                slot = by_id[out.trial_id]
-                if out.trial_id in seen or slot.final:
+                slot = by_key[out.key]
+                if slot.trial_id in seen or slot.final:
                     continue
                 if slot.task_id is not None and out.task_id != slot.task_id and out.error is not None:
                     continue  # an error from a superseded dispatch says nothing about the current one
-                seen.add(out.trial_id)
-                trial = rows[out.trial_id]
+                seen.add(slot.trial_id)
+                trial = rows[slot.trial_id]
                 trial.task_id = out.task_id  # the dispatch that delivered (or failed) it
-                if out.evaluation is not None:
-                    complete_trial(s, study, trial, out.evaluation, out.worker)
+                if out.result is not None:
+                    complete_trial(s, study, trial, out.result, out.worker)
                     slot.final = True
                     ctx.session_done += 1
                     continue
