@@ -74,7 +74,7 @@ def handle(args: argparse.Namespace) -> int:
     if embedded:
         from services.executors import make_executor
         from services.jobs import FlightDispatcher
-        from services.studies.engine import Scheduler
+        from services.studies.scheduler import Scheduler
 
         executor = make_executor(settings, workers=args.workers)
         flights = FlightDispatcher(
