@@ -27,41 +27,18 @@ import os
 import socket
 import time
 import uuid
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol
+
+from sqlalchemy.orm import Session
 
 from hushtune.names import EvaluationStatus
+from services.executors.base import FLIGHT, Executor, Outcome
 from services.jobs import records
 from services.store.db import Store, StoreError
+from services.store.models import Flight
 
 log = logging.getLogger(__name__)
-
-FLIGHT = "flight"
-"""The executor product a flight asks for: evaluation, trace and noise map of one seed."""
-
-
-class _Outcome(Protocol):
-    key: str
-    task_id: str
-    result: dict[str, Any] | None
-    error: str | None
-    worker: str | None
-
-
-class _Executor(Protocol):
-    parallelism: int
-
-    def submit(
-        self,
-        scenario: dict[str, Any],
-        items: Sequence[tuple[str, list[float], int]],
-        chunk_size: int | None = None,
-        *,
-        product: str = ...,
-    ) -> dict[str, str]: ...
-
-    def forget(self, task_ids: Sequence[str]) -> None: ...
 
 
 @dataclass
@@ -72,7 +49,7 @@ class _Sent:
     attempts: int
     task_id: str
     deadline: float
-    """``time.monotonic()`` after which the dispatch is given up."""
+    """The dispatcher's ``clock()`` after which the dispatch is given up."""
 
 
 class FlightDispatcher:
@@ -89,6 +66,8 @@ class FlightDispatcher:
         max_in_flight: most flights of this dispatcher outstanding at once (default: the
             executor's parallelism), so flights share the workers with trials.
         sweep_every_s: how often deadlines and heartbeats are looked at.
+        clock: the monotonic clock of the deadlines (tests pass their own, so a deadline can
+            pass without waiting for it).
     """
 
     prefix = "job:"
@@ -103,6 +82,7 @@ class FlightDispatcher:
         heartbeat_ttl_s: float = 30.0,
         max_in_flight: int | None = None,
         sweep_every_s: float | None = None,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         if max_attempts < 1:
             raise ValueError(f"max_attempts: must be >= 1, got {max_attempts}")
@@ -117,6 +97,7 @@ class FlightDispatcher:
         self.sweep_every_s = sweep_every_s if sweep_every_s is not None else min(heartbeat_ttl_s / 3.0, 5.0)
         self.dispatched = 0
         """Flights submitted by this dispatcher (a counter for tests and logs)."""
+        self.clock = clock
         self._sent: dict[int, _Sent] = {}
         self._last_sweep = -1e18
 
@@ -126,10 +107,10 @@ class FlightDispatcher:
         return len(self._sent)
 
     # ------------------------------------------------------------------ WorkSource
-    def dispatch(self, executor: _Executor) -> None:
+    def dispatch(self, executor: Executor) -> None:
         """Sweep deadlines and heartbeats (now and then), then claim and submit queued flights."""
         try:
-            now = time.monotonic()
+            now = self.clock()
             if now - self._last_sweep >= self.sweep_every_s:
                 self._last_sweep = now
                 self._sweep(executor, now)
@@ -139,9 +120,9 @@ class FlightDispatcher:
         except StoreError as exc:
             log.warning("flights: database unavailable (%s); retrying", exc)
 
-    def accept(self, outcomes: Sequence[_Outcome]) -> None:
+    def accept(self, outcomes: Sequence[Outcome]) -> None:
         """Store the outcomes of flights (keys ``job:<id>``); others are ignored."""
-        mine: list[tuple[int, _Outcome]] = []
+        mine: list[tuple[int, Outcome]] = []
         for out in outcomes:
             flight_id = self._flight_id(out.key)
             if flight_id is not None:
@@ -171,7 +152,7 @@ class FlightDispatcher:
             log.warning("flights: ignoring an outcome with the malformed key %r", key)
             return None
 
-    def _accept_one(self, s: Any, flight_id: int, out: _Outcome) -> int | None:
+    def _accept_one(self, s: Session, flight_id: int, out: Outcome) -> int | None:
         """Store one outcome; return the flight's evaluation id if the flight became final."""
         sent = self._sent.get(flight_id)
         current = sent is not None and sent.task_id == out.task_id
@@ -201,13 +182,11 @@ class FlightDispatcher:
         return sent.evaluation_id if ended == EvaluationStatus.FAILED else None
 
     @staticmethod
-    def _evaluation_of(s: Any, flight_id: int) -> int | None:
-        from services.store.models import Flight
-
+    def _evaluation_of(s: Session, flight_id: int) -> int | None:
         flight = s.get(Flight, flight_id)
         return None if flight is None else int(flight.evaluation_id)
 
-    def _sweep(self, executor: _Executor, now: float) -> None:
+    def _sweep(self, executor: Executor, now: float) -> None:
         expired = {fid: sent for fid, sent in self._sent.items() if now > sent.deadline}
         if expired:
             executor.forget(sorted({sent.task_id for sent in expired.values()}))
@@ -237,7 +216,7 @@ class FlightDispatcher:
             for evaluation_id in sorted(failed):
                 records.finish_evaluation(s, evaluation_id)
 
-    def _claim_and_submit(self, executor: _Executor, limit: int) -> None:
+    def _claim_and_submit(self, executor: Executor, limit: int) -> None:
         with self.store.transaction(write=True) as s:
             claimed = records.claim(s, self.name, limit, self.deadline_s)
             work = records.work_of(s, sorted({c.evaluation_id for c in claimed})) if claimed else {}
@@ -259,7 +238,7 @@ class FlightDispatcher:
                 log.warning("flights: could not submit evaluation %s (%s)", evaluation_id, exc)
                 failures.extend((c, f"could not submit: {type(exc).__name__}: {exc}") for c in group)
                 continue
-            deadline = time.monotonic() + self.deadline_s
+            deadline = self.clock() + self.deadline_s
             for c in group:
                 task_id = assigned[f"{self.prefix}{c.flight_id}"]
                 self._sent[c.flight_id] = _Sent(c.evaluation_id, c.attempts, task_id, deadline)

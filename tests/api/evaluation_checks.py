@@ -1,4 +1,4 @@
-"""One controller evaluation over HTTP, checked against the simulator: shared by the embedded and Celery tests.
+"""A controller evaluation over HTTP, checked against the simulator (embedded and Celery tests).
 
 Independent truths: the stored costs equal `sim.engine.evaluate` on the same gains, scenario and
 seeds bit for bit, the served trace equals `sim.engine.simulate_trace` and the served noise map

@@ -1,7 +1,8 @@
 """The dashboard script, run in Node against a live API (skipped without `node`).
 
 A minimal DOM and a Plotly stub stand in for the browser; the API, database, scheduler (which flies
-the replay's evaluation on a local pool) and simulator are real. Checks that every view fetches and draws what it should, without a script error.
+the replay's evaluation on a local pool) and simulator are real. Checks that every view fetches
+and draws what it should, without a script error.
 """
 
 from __future__ import annotations

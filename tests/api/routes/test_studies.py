@@ -216,9 +216,7 @@ def test_events_stream_progress_best_and_end(client: TestClient, keys: Keys) -> 
 def test_unfinished_studies_per_key_are_capped(settings, store, keys: Keys) -> None:
     from api.app import create_app
 
-    app = create_app(
-        settings.model_copy(update={"api_max_concurrent_studies_per_key": 2}), store
-    )
+    app = create_app(settings.model_copy(update={"api_max_concurrent_studies_per_key": 2}), store)
     with TestClient(app) as c:
         ids = [_create(c, keys.owner)["id"] for _ in range(2)]
         r = c.post(f"{API}/studies", json=MINIMAL_SPEC, headers=keys.owner)
