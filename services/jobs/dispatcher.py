@@ -217,8 +217,14 @@ class FlightDispatcher:
                 records.finish_evaluation(s, evaluation_id)
 
     def _claim_and_submit(self, executor: Executor, limit: int) -> None:
+        # Look first, in a read: the scheduler calls this four times a second, and on SQLite a
+        # write transaction takes the database's one write lock even when there is nothing to do.
+        with self.store.transaction() as s:
+            ids = records.queued(s, limit)
+        if not ids:
+            return
         with self.store.transaction(write=True) as s:
-            claimed = records.claim(s, self.name, limit, self.deadline_s)
+            claimed = records.claim(s, self.name, ids, self.deadline_s)
             work = records.work_of(s, sorted({c.evaluation_id for c in claimed})) if claimed else {}
         if not claimed:
             return

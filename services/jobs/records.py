@@ -35,24 +35,27 @@ class Claimed:
     attempts: int
 
 
-def claim(session: Session, name: str, limit: int, deadline_s: float) -> list[Claimed]:
-    """Claim up to ``limit`` queued flights, oldest first, for the scheduler ``name``.
-
-    The claim is one ``UPDATE ... WHERE status = 'queued'``: a row another scheduler took
-    between the look and the update is skipped, never taken twice. Their evaluations go
-    ``running``.
-    """
-    ids = list(
+def queued(session: Session, limit: int) -> list[int]:
+    """The ids of up to ``limit`` queued flights, oldest first (a read: the claim's cheap look)."""
+    return list(
         session.scalars(
             select(Flight.id).where(Flight.status == EvaluationStatus.QUEUED).order_by(Flight.id).limit(limit)
         )
     )
+
+
+def claim(session: Session, name: str, ids: Sequence[int], deadline_s: float) -> list[Claimed]:
+    """Claim the flights ``ids`` (seen queued by `queued`) that are still queued, for ``name``.
+
+    The claim is one ``UPDATE ... WHERE status = 'queued'``: a row another scheduler took
+    since the look is skipped, never taken twice. Their evaluations go ``running``.
+    """
     if not ids:
         return []
     now = utcnow()
     won = session.execute(
         update(Flight)
-        .where(Flight.id.in_(ids), Flight.status == EvaluationStatus.QUEUED)
+        .where(Flight.id.in_(list(ids)), Flight.status == EvaluationStatus.QUEUED)
         .values(
             status=EvaluationStatus.RUNNING,
             attempts=Flight.attempts + 1,

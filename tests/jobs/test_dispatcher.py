@@ -209,8 +209,7 @@ def test_the_claims_of_a_stopped_scheduler_are_taken_over(store: Store) -> None:
         assert flight is not None and flight.heartbeat_at is not None
         flight.heartbeat_at -= dt.timedelta(seconds=31)
     _pump(other, ex, 2)
-    status, attempts, error, _ = _flights(store, eid)[0]
-    assert (status, attempts) == ("complete", 2) and len(ex.sent) == 1
+    assert _flights(store, eid)[0][:2] == ("complete", 2) and len(ex.sent) == 1
     stopped_ex.release(stopped_ex.task_of(key).task_id)
     before = _flights(store, eid)
     _pump(stopped, stopped_ex)  # it comes back: its result is the same flight, already stored
@@ -254,8 +253,12 @@ def test_two_schedulers_never_claim_the_same_flight(store: Store) -> None:
     def claimer(name: str) -> None:
         barrier.wait()
         while True:
+            with store.transaction() as s:
+                ids = records.queued(s, 2)
             with store.transaction(write=True) as s:
-                got = records.claim(s, name, 2, DEADLINE_S)
+                got = records.claim(s, name, ids, DEADLINE_S)
+            if not got and ids:
+                continue  # the other one was faster: look again
             if not got:
                 return
             won[name] += [c.flight_id for c in got]
