@@ -8,7 +8,9 @@ a study; the dispatcher then
    heartbeat of the others, and ends the dispatches of schedulers that stopped beating or
    whose deadline passed (every ``sweep_every_s``);
 2. claims queued flights (compare-and-set, ``records.claim``) up to ``max_in_flight`` of its
-   own outstanding, and submits each as a ``flight`` product with the key ``job:<flight id>``.
+   own outstanding, and submits each as a ``flight`` product with the key ``job:<flight id>``;
+   after a look that found nothing it waits ``look_every_s`` before the next (each look is a
+   database round trip: 3-9 ms on this shared machine, ``benchmarks/jobs.py``).
 
 ``accept(outcomes)`` stores results (a result is final, whichever dispatch delivered it) and
 ends a dispatch whose current task reported an error; a dispatch that ends without a result goes
@@ -66,6 +68,9 @@ class FlightDispatcher:
         max_in_flight: most flights of this dispatcher outstanding at once (default: the
             executor's parallelism), so flights share the workers with trials.
         sweep_every_s: how often deadlines and heartbeats are looked at.
+        look_every_s: after a look found no queued flight, how long until the next one (the
+            scheduler calls ``dispatch`` four times a second, and each look is a database
+            round trip); a new evaluation waits at most this long to start.
         clock: the monotonic clock of the deadlines (tests pass their own, so a deadline can
             pass without waiting for it).
     """
@@ -82,6 +87,7 @@ class FlightDispatcher:
         heartbeat_ttl_s: float = 30.0,
         max_in_flight: int | None = None,
         sweep_every_s: float | None = None,
+        look_every_s: float = 1.0,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         if max_attempts < 1:
@@ -97,9 +103,11 @@ class FlightDispatcher:
         self.sweep_every_s = sweep_every_s if sweep_every_s is not None else min(heartbeat_ttl_s / 3.0, 5.0)
         self.dispatched = 0
         """Flights submitted by this dispatcher (a counter for tests and logs)."""
+        self.look_every_s = look_every_s
         self.clock = clock
         self._sent: dict[int, _Sent] = {}
         self._last_sweep = -1e18
+        self._next_look = -1e18
 
     @property
     def in_flight(self) -> int:
@@ -115,8 +123,8 @@ class FlightDispatcher:
                 self._last_sweep = now
                 self._sweep(executor, now)
             free = (self.max_in_flight or executor.parallelism) - len(self._sent)
-            if free > 0:
-                self._claim_and_submit(executor, free)
+            if free > 0 and now >= self._next_look and not self._claim_and_submit(executor, free):
+                self._next_look = now + self.look_every_s  # nothing queued: look again later
         except StoreError as exc:
             log.warning("flights: database unavailable (%s); retrying", exc)
 
@@ -216,18 +224,19 @@ class FlightDispatcher:
             for evaluation_id in sorted(failed):
                 records.finish_evaluation(s, evaluation_id)
 
-    def _claim_and_submit(self, executor: Executor, limit: int) -> None:
+    def _claim_and_submit(self, executor: Executor, limit: int) -> bool:
+        """Claim and submit up to ``limit`` queued flights; False if none was queued."""
         # Look first, in a read: the scheduler calls this four times a second, and on SQLite a
         # write transaction takes the database's one write lock even when there is nothing to do.
         with self.store.transaction() as s:
             ids = records.queued(s, limit)
         if not ids:
-            return
+            return False
         with self.store.transaction(write=True) as s:
             claimed = records.claim(s, self.name, ids, self.deadline_s)
             work = records.work_of(s, sorted({c.evaluation_id for c in claimed})) if claimed else {}
         if not claimed:
-            return
+            return True  # another scheduler took them: there may be more
         by_evaluation: dict[int, list[records.Claimed]] = {}
         for c in claimed:
             by_evaluation.setdefault(c.evaluation_id, []).append(c)
@@ -262,3 +271,4 @@ class FlightDispatcher:
                     failed.add(c.evaluation_id)
             for evaluation_id in sorted(failed):
                 records.finish_evaluation(s, evaluation_id)
+        return True

@@ -42,7 +42,7 @@ class Clock:
 def _dispatcher(store: Store, clock: Clock, name: str = "a", **kw: object) -> FlightDispatcher:
     return FlightDispatcher(
         store, name=name, deadline_s=DEADLINE_S, max_attempts=3, heartbeat_ttl_s=30.0,
-        sweep_every_s=0.0, clock=clock, **kw,  # type: ignore[arg-type]
+        sweep_every_s=0.0, look_every_s=0.0, clock=clock, **kw,  # type: ignore[arg-type]
     )  # fmt: skip
 
 

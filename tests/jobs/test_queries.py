@@ -73,3 +73,16 @@ def test_list_is_newest_first_with_the_total(store: Store) -> None:
     with store.transaction() as s:
         views, count = queries.list_evaluations(s, cid, 2, 0)
     assert count == 3 and [v.id for v in views] == ids[::-1][:2]
+
+
+def test_flights_go_with_their_evaluation(store: Store) -> None:
+    from services.store.models import Controller
+
+    cid = add_controller(store)
+    with store.transaction(write=True) as s:
+        queries.create_evaluation(s, cid, seeds=[1, 2])
+    with store.transaction(write=True) as s:  # a bulk delete, as the controllers service does
+        s.query(ControllerEvaluation).filter(ControllerEvaluation.controller_id == cid).delete()
+        s.query(Controller).filter(Controller.id == cid).delete()
+    with store.transaction() as s:
+        assert s.scalar(select(func.count()).select_from(Flight)) == 0
