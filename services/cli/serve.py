@@ -109,6 +109,7 @@ def handle(args: argparse.Namespace) -> int:
     finally:
         if scheduler is not None:
             scheduler.stop()
+        if thread is not None:
             thread.join(timeout=30)
         if executor is not None:
             executor.close()
