@@ -33,18 +33,10 @@ def _iso9613_1_scalar(f: float, t_c: float, hr: float, pa: float) -> float:
     h = hr * psat_over_pr * pr / pa
     fro = pa / pr * (24.0 + 40400.0 * h * (0.02 + h) / (0.391 + h))
     frn = pa / pr * math.sqrt(t0 / t) * (9.0 + 280.0 * h * math.exp(-4.170 * ((t / t0) ** (-1 / 3) - 1.0)))
-    return (
-        8.686
-        * f
-        * f
-        * (
-            1.84e-11 * (pr / pa) * math.sqrt(t / t0)
-            + (t / t0) ** -2.5
-            * (
-                0.01275 * math.exp(-2239.1 / t) / (fro + f * f / fro)
-                + 0.1068 * math.exp(-3352.0 / t) / (frn + f * f / frn)
-            )
-        )
+    return 8.686 * f * f * (
+        1.84e-11 * (pr / pa) * math.sqrt(t / t0)
+        + (t / t0) ** -2.5 * (0.01275 * math.exp(-2239.1 / t) / (fro + f * f / fro)
+                              + 0.1068 * math.exp(-3352.0 / t) / (frn + f * f / frn))
     )
 
 
@@ -81,17 +73,14 @@ def test_broadcasts() -> None:
     assert np.all(a > 0)
 
 
-@pytest.mark.parametrize(
-    "kwargs, name",
-    [
-        ({"rel_humidity_pct": 101.0}, "rel_humidity_pct"),
-        ({"rel_humidity_pct": -1.0}, "rel_humidity_pct"),
-        ({"temp_c": 80.0}, "temp_c"),
-        ({"pressure_kpa": 0.0}, "pressure_kpa"),
-        ({"freq_hz": -100.0}, "freq_hz"),
-        ({"freq_hz": float("nan")}, "freq_hz"),
-    ],
-)
+@pytest.mark.parametrize("kwargs, name", [
+    ({"rel_humidity_pct": 101.0}, "rel_humidity_pct"),
+    ({"rel_humidity_pct": -1.0}, "rel_humidity_pct"),
+    ({"temp_c": 80.0}, "temp_c"),
+    ({"pressure_kpa": 0.0}, "pressure_kpa"),
+    ({"freq_hz": -100.0}, "freq_hz"),
+    ({"freq_hz": float("nan")}, "freq_hz"),
+])
 def test_bad_inputs_raise(kwargs: dict, name: str) -> None:
     args = {"freq_hz": 1000.0, "temp_c": 15.0, "rel_humidity_pct": 60.0, "pressure_kpa": 101.325} | kwargs
     with pytest.raises(ValueError, match=name):

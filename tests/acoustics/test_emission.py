@@ -19,13 +19,10 @@ def _report() -> dict:
     return {s["split"]: s for s in report["splits"]}
 
 
-@pytest.mark.parametrize(
-    "split_fn, name, file",
-    [
-        (row_split, "row", "emission_dnn_row_split.npz"),
-        (instant_split, "by_instant", "emission_dnn_by_instant.npz"),
-    ],
-)
+@pytest.mark.parametrize("split_fn, name, file", [
+    (row_split, "row", "emission_dnn_row_split.npz"),
+    (instant_split, "by_instant", "emission_dnn_by_instant.npz"),
+])
 def test_numpy_inference_reproduces_training_metrics(split_fn, name: str, file: str) -> None:
     # The torch-trained weights evaluated by the numpy forward pass give the metrics train.py printed.
     d = load_emission_data()
@@ -54,10 +51,8 @@ def test_dnn_shape_and_bad_input() -> None:
     out = m.predict(np.zeros(3), np.full((3, 4), 2700.0))
     assert out.shape == (3, 63) and np.all(np.isfinite(out))
     assert m.predict(0.1, np.full(4, 2700.0)).shape == (63,)
-    np.testing.assert_allclose(
-        m.predict(np.array([0.0, 0.5]), np.full(4, 2700.0)),
-        m.predict(np.array([0.0, 0.5]), np.full((2, 4), 2700.0)),
-    )
+    np.testing.assert_allclose(m.predict(np.array([0.0, 0.5]), np.full(4, 2700.0)), m.predict(
+        np.array([0.0, 0.5]), np.full((2, 4), 2700.0)))
     with pytest.raises(ValueError, match="rpm"):
         m.predict(0.0, np.full(3, 2700.0))
     assert m.meta["trained_on"] == "train+val"
@@ -101,24 +96,14 @@ def test_smape_definition() -> None:
 
 def _random_additive(rng: np.random.Generator) -> DnnEmission:
     """A small additive model with random weights: 4 RPMs -> 8 -> 63, zeta -> 5 -> 63."""
-
     def layer(n_in: int, n_out: int) -> tuple[np.ndarray, np.ndarray]:
         return rng.normal(size=(n_in, n_out)), rng.normal(size=n_out)
 
     (w0, b0), (w1, b1) = layer(4, 8), layer(8, 63)
     (g0, c0), (g1, c1) = layer(1, 5), layer(5, 63)
-    return DnnEmission(
-        weights=(w0, w1),
-        biases=(b0, b1),
-        x_mean=np.full(5, 1000.0),
-        x_std=np.full(5, 500.0),
-        y_mean=np.full(63, 60.0),
-        y_std=np.full(63, 3.0),
-        slope=0.01,
-        meta={},
-        directivity_weights=(g0, g1),
-        directivity_biases=(c0, c1),
-    )
+    return DnnEmission(weights=(w0, w1), biases=(b0, b1), x_mean=np.full(5, 1000.0), x_std=np.full(5, 500.0),
+                       y_mean=np.full(63, 60.0), y_std=np.full(63, 3.0), slope=0.01, meta={},
+                       directivity_weights=(g0, g1), directivity_biases=(c0, c1))
 
 
 def test_additive_structure_separates_directivity_from_rotor_speed(tmp_path) -> None:  # type: ignore[no-untyped-def]
@@ -142,5 +127,4 @@ def test_shipped_structure_is_the_searched_one() -> None:
     chosen = _report()["row"]["best_params"].get("structure", "joint")
     assert load_dnn().structure == chosen
     assert DnnEmission.from_npz(ASSETS_DIR / "emission_dnn_by_instant.npz").structure == (
-        _report()["by_instant"]["best_params"].get("structure", "joint")
-    )
+        _report()["by_instant"]["best_params"].get("structure", "joint"))

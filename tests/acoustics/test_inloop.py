@@ -68,18 +68,15 @@ def test_numba_kernels_match_numpy() -> None:
     for _ in range(20):
         z, w = rng.uniform(0, math.pi), rng.uniform(0, 3000, 4)
         assert swl_bilinear(t.level_db, t.zeta_step, t.rpm_step, z, w[0]) == pytest.approx(
-            float(t.lookup_db(z, w[0])), abs=1e-12
-        )
+            float(t.lookup_db(z, w[0])), abs=1e-12)
         assert source_swl_step(t.level_db, t.zeta_step, t.rpm_step, z, w) == pytest.approx(
-            float(t.source_swl_db(z, w)), abs=1e-9
-        )
+            float(t.source_swl_db(z, w)), abs=1e-9)
         # The separable form: one rotor at the reference speed in zeta, plus the RPM law.
         sep = t.zeta_level_db[0] + 10 * np.log10(np.sum((np.maximum(w, t.rpm_floor) / t.reference_rpm) ** 5))
         assert source_swl_step(t.level_db, t.zeta_step, t.rpm_step, 0.0, w) == pytest.approx(sep, abs=0.01)
     # Bilinear on the grid nodes is exact.
     assert swl_bilinear(t.level_db, t.zeta_step, t.rpm_step, t.zeta[7], t.rpm[100]) == pytest.approx(
-        t.level_db[7, 100]
-    )
+        t.level_db[7, 100])
 
 
 def test_bad_inputs() -> None:

@@ -22,12 +22,9 @@ from sim.params import NoiseSettings
 def _trace(pos, euler, rpm) -> SimpleNamespace:
     pos = np.atleast_2d(np.asarray(pos, float))
     n = pos.shape[0]
-    return SimpleNamespace(
-        t=np.arange(n) * 0.008,
-        position=pos,
-        euler=np.broadcast_to(np.asarray(euler, float), (n, 3)).copy(),
-        rpm=np.broadcast_to(np.asarray(rpm, float), (n, 4)).copy(),
-    )
+    return SimpleNamespace(t=np.arange(n) * 0.008, position=pos,
+                           euler=np.broadcast_to(np.asarray(euler, float), (n, 3)).copy(),
+                           rpm=np.broadcast_to(np.asarray(rpm, float), (n, 4)).copy())
 
 
 def _direct_spl(src, euler, rpm, rec, settings) -> tuple[float, float]:
@@ -38,9 +35,8 @@ def _direct_spl(src, euler, rpm, rec, settings) -> tuple[float, float]:
     whole = load_dnn().predict(zeta, ref)  # whole drone at the data's hover reference
     per_rotor = whole - 10 * np.log10(4) + 50 * np.log10(np.asarray(rpm, float)[:, None] / t.anchor_rpm)
     lw = 10 * np.log10(np.sum(10 ** (per_rotor / 10), axis=0))
-    alpha = absorption_db_per_m(
-        band_frequencies(), settings.temperature_c, settings.relative_humidity_pct, settings.pressure_kpa
-    )
+    alpha = absorption_db_per_m(band_frequencies(), settings.temperature_c, settings.relative_humidity_pct,
+                                settings.pressure_kpa)
     lp = band_spl_db(lw, float(np.linalg.norm(rec - np.asarray(src, float))), alpha)
     return float(broadband_db(lp)), float(broadband_db(lp, a_weighted=True))
 

@@ -47,12 +47,12 @@ def test_cli_runs_the_procedure_and_applies_the_rule(capsys: pytest.CaptureFixtu
 
     assert main(["baseline", "ziegler-nichols", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert list(out["loops"]) == ["att", "vsp", "hsp", "alt", "pos"]  # inner to outer
+    assert list(out["loops"]) == ["att", "vsp", "hsp", "alt", "pos"]   # inner to outer
     for r in out["loops"].values():
         assert r["kp"] == pytest.approx(0.6 * r["K_u"])
         assert r["ki"] == pytest.approx(r["kp"] / (r["T_u_s"] / 2))
         assert r["kd"] == pytest.approx(r["kp"] * r["T_u_s"] / 8)
-        assert r["amplitude_ratio"] >= 0.95  # K_u is on the sustained side
+        assert r["amplitude_ratio"] >= 0.95   # K_u is on the sustained side
     assert np.isfinite(out["cost"]["ziegler_nichols"]) and np.isfinite(out["cost"]["manual"])
     assert out["cost"]["manual"] == pytest.approx(float(_manual_cost()))
     # K_u is the stability boundary of that loop: 10 % below it the oscillation decays

@@ -34,8 +34,8 @@ def objective(X: np.ndarray) -> np.ndarray:
     """Shifted quadratic in unit coordinates, with a failing region (inf) and one NaN."""
     U = (X - LOWER) / (UPPER - LOWER)
     c = ((U - 0.3) ** 2).sum(1)
-    c = np.where(U[:, 0] > 0.9, np.inf, c)  # a crashed-flight region
-    c[(U[:, 1] > 0.995)] = np.nan  # a broken evaluation
+    c = np.where(U[:, 0] > 0.9, np.inf, c)   # a crashed-flight region
+    c[(U[:, 1] > 0.995)] = np.nan            # a broken evaluation
     return c
 
 
@@ -62,13 +62,8 @@ def make_ops(n_evals: int, seed: int) -> list[tuple[str, Any]]:
     return ops
 
 
-def run(
-    algo: str,
-    ops: list[tuple[str, Any]],
-    restore_after: set[int] = frozenset(),
-    seed: int = 7,
-    warm: Any = None,
-) -> list[np.ndarray]:
+def run(algo: str, ops: list[tuple[str, Any]], restore_after: set[int] = frozenset(),
+        seed: int = 7, warm: Any = None) -> list[np.ndarray]:
     """Execute ``ops``; after the op indices in ``restore_after`` go through JSON into a fresh object."""
     sp = spec(algo)
     opt = make_optimizer(sp, DIM, bounds(), seed, warm_start=warm)

@@ -26,8 +26,7 @@ def test_restore_identity_bit_for_bit(algo: str) -> None:
     ask_idx = [k for k, (op, _) in enumerate(ops) if op == "ask"]
     # between an ask and its tell (mid-ask), plus random other points
     points = set(rng.choice(ask_idx, 4, replace=False).tolist()) | set(
-        rng.choice(len(ops), 4, replace=False).tolist()
-    )
+        rng.choice(len(ops), 4, replace=False).tolist())
     a = run(algo, ops)
     b = run(algo, ops, restore_after=points)
     assert len(a) == len(b)
@@ -144,11 +143,9 @@ def test_import_is_torch_free_and_does_not_warn() -> None:
     import subprocess
     import sys
 
-    code = (
-        "import sys, warnings; warnings.simplefilter('error'); import services.optimizers as o; "
-        "o.make_optimizer({'algorithm': 'gwo'}, 15, 'bounded', 0).ask(30); "
-        "assert 'torch' not in sys.modules and 'optuna' not in sys.modules, sorted(sys.modules)"
-    )
+    code = ("import sys, warnings; warnings.simplefilter('error'); import services.optimizers as o; "
+            "o.make_optimizer({'algorithm': 'gwo'}, 15, 'bounded', 0).ask(30); "
+            "assert 'torch' not in sys.modules and 'optuna' not in sys.modules, sorted(sys.modules)")
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
@@ -166,16 +163,9 @@ def test_restore_in_another_process_continues_identically() -> None:
                 opt.tell(X, objective(X))
             blob = json.dumps(opt.state())
             expected = opt.ask(30)
-            code = (
-                "import json, sys; from services.optimizers import restore; "
-                "o = restore(json.loads(sys.argv[1]), json.loads(sys.stdin.read())); "
-                "sys.stdout.write(o.ask(30).tobytes().hex())"
-            )
-            out = subprocess.run(
-                [sys.executable, "-c", code, json.dumps(spec(algo))],
-                input=blob,
-                capture_output=True,
-                text=True,
-                check=True,
-            ).stdout
+            code = ("import json, sys; from services.optimizers import restore; "
+                    "o = restore(json.loads(sys.argv[1]), json.loads(sys.stdin.read())); "
+                    "sys.stdout.write(o.ask(30).tobytes().hex())")
+            out = subprocess.run([sys.executable, "-c", code, json.dumps(spec(algo))], input=blob,
+                                 capture_output=True, text=True, check=True).stdout
             assert bytes.fromhex(out) == expected.tobytes()

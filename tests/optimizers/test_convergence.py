@@ -9,7 +9,7 @@ from services.optimizers import ALGORITHMS, make_optimizer
 from tests.optimizers.helpers import FAST
 
 D = 5
-W = np.linspace(1.0, 10.0, D)  # condition number 10
+W = np.linspace(1.0, 10.0, D)          # condition number 10
 OPT = np.array([2.1, -3.3, 0.7, 4.2, -1.4])  # away from the centre of [-5, 5]^5
 
 

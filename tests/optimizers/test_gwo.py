@@ -14,13 +14,13 @@ def _a_per_generation(settings: dict, n_evals: int) -> dict[int, float]:
     for _ in range(n_evals // 30):
         X = opt.ask(30)
         seen[opt.generation] = opt.a
-        opt.tell(X, (X**2).sum(1))
+        opt.tell(X, (X ** 2).sum(1))
     return seen
 
 
 def test_a_falls_linearly_to_zero_at_the_planned_end() -> None:
     seen = _a_per_generation({"planned_evaluations": 300}, 420)
-    T = 300 // 30 - 1  # generation 0 is the initial population
+    T = 300 // 30 - 1   # generation 0 is the initial population
     assert seen[0] == 2.0
     assert seen[T] == pytest.approx(0.0, abs=1e-12)
     assert np.allclose([seen[t] for t in range(T + 1)], 2.0 * (1 - np.arange(T + 1) / T))
@@ -29,19 +29,17 @@ def test_a_falls_linearly_to_zero_at_the_planned_end() -> None:
 
 def test_plan_from_wall_time_and_measured_rate() -> None:
     seen = _a_per_generation({"wall_time_s": 100.0, "evaluations_per_second": 3.0}, 300)
-    assert seen[9] == pytest.approx(0.0, abs=1e-12)  # 300 planned evaluations
+    assert seen[9] == pytest.approx(0.0, abs=1e-12)   # 300 planned evaluations
     with pytest.raises(ValueError, match=r"settings\.wall_time_s"):
-        make_optimizer(
-            {"algorithm": "gwo", "settings": {"wall_time_s": 10.0}}, 3, (np.zeros(3), np.ones(3)), 0
-        )
+        make_optimizer({"algorithm": "gwo", "settings": {"wall_time_s": 10.0}}, 3, (np.zeros(3), np.ones(3)),
+                       0)
 
 
 def test_replan_is_part_of_the_state() -> None:
     from services.optimizers import restore
 
-    opt = make_optimizer(
-        {"algorithm": "gwo", "settings": {"planned_evaluations": 3000}}, 3, (np.zeros(3), np.ones(3)), 0
-    )
+    opt = make_optimizer({"algorithm": "gwo", "settings": {"planned_evaluations": 3000}}, 3,
+                         (np.zeros(3), np.ones(3)), 0)
     opt.replan(600)
     again = restore({"algorithm": "gwo", "settings": {"planned_evaluations": 3000}}, opt.state())
     assert again.planned_iterations == 600 // 30 - 1

@@ -91,9 +91,8 @@ def test_coefficients_are_zero_at_zero_rpm() -> None:
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "sim.rotor.bemt", *args], capture_output=True, text=True, timeout=120
-    )
+    return subprocess.run([sys.executable, "-m", "sim.rotor.bemt", *args], capture_output=True, text=True,
+                          timeout=120)
 
 
 def test_cli_prints_json() -> None:
@@ -110,14 +109,9 @@ def test_cli_prints_json() -> None:
 
 @pytest.mark.parametrize(
     ("args", "word"),
-    [
-        (["--rpm", "-5"], "rpm"),
-        (["--rpm", "nan"], "rpm"),
-        (["--rpm", "abc"], "--rpm"),
-        (["--rpm", "1000", "--v-inf", "-1"], "v_inf"),
-        (["--rpm", "1000", "--tip-radius", "-0.3"], "tip_radius"),
-        (["--rpm", "1,2,3", "--v-inf", "1,2"], "same length"),
-    ],
+    [(["--rpm", "-5"], "rpm"), (["--rpm", "nan"], "rpm"), (["--rpm", "abc"], "--rpm"),
+     (["--rpm", "1000", "--v-inf", "-1"], "v_inf"), (["--rpm", "1000", "--tip-radius", "-0.3"], "tip_radius"),
+     (["--rpm", "1,2,3", "--v-inf", "1,2"], "same length")],
 )
 def test_cli_rejects_bad_input_with_one_line(args: list[str], word: str) -> None:
     res = _cli(*args)

@@ -29,10 +29,8 @@ def test_smape_definition() -> None:
     assert np.isnan(smape(np.zeros(3), np.zeros(3)))
     assert rmse(np.zeros(2), np.array([3.0, 4.0])) == pytest.approx(np.sqrt(12.5))
     assert mae(np.zeros(2), np.array([3.0, -4.0])) == pytest.approx(3.5)
-    rep = error_report(
-        {"T": np.ones(2), "Q": np.ones(2), "P": np.ones(2)},
-        {"T": np.ones(2), "Q": np.full(2, 3.0), "P": np.ones(2)},
-    )
+    rep = error_report({"T": np.ones(2), "Q": np.ones(2), "P": np.ones(2)},
+                       {"T": np.ones(2), "Q": np.full(2, 3.0), "P": np.ones(2)})
     assert rep["smape_pct"]["Q"] == pytest.approx(100.0)
     assert rep["smape_pct"]["overall"] == pytest.approx(100.0 / 3)
     with pytest.raises(ValueError, match="shape"):

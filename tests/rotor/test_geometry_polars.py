@@ -27,13 +27,8 @@ def test_tip_radius_override_scales_stations() -> None:
 
 @pytest.mark.parametrize(
     ("kw", "word"),
-    [
-        ({"tip_radius": -1.0}, "tip_radius"),
-        ({"hub_radius": 0.5}, "hub_radius"),
-        ({"blades": 0}, "blades"),
-        ({"chord_scale": math.nan}, "chord_scale"),
-        ({"colour": 1}, "unknown"),
-    ],
+    [({"tip_radius": -1.0}, "tip_radius"), ({"hub_radius": 0.5}, "hub_radius"), ({"blades": 0}, "blades"),
+     ({"chord_scale": math.nan}, "chord_scale"), ({"colour": 1}, "unknown")],
 )
 def test_bad_overrides_raise(kw: dict, word: str) -> None:
     with pytest.raises(ValueError, match=word):

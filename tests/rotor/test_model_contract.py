@@ -85,13 +85,8 @@ def test_broadcasting(model) -> None:
 
 @pytest.mark.parametrize(
     ("rpm", "v", "word"),
-    [
-        (-1.0, 0.0, "rpm"),
-        (math.nan, 0.0, "rpm"),
-        (math.inf, 0.0, "rpm"),
-        (1000.0, math.nan, "v_inf"),
-        (1000.0, -0.5, "v_inf"),
-    ],
+    [(-1.0, 0.0, "rpm"), (math.nan, 0.0, "rpm"), (math.inf, 0.0, "rpm"), (1000.0, math.nan, "v_inf"),
+     (1000.0, -0.5, "v_inf")],
 )
 def test_bad_inputs_raise_value_error_naming_the_argument(model, rpm, v, word) -> None:
     with pytest.raises(ValueError, match=word):

@@ -56,14 +56,8 @@ def _integrate(x0: np.ndarray, u: np.ndarray, vp: np.ndarray, h: float, t_end: f
 
 
 def _rotation(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    cr, sr, cp, sp, cy, sy = (
-        math.cos(roll),
-        math.sin(roll),
-        math.cos(pitch),
-        math.sin(pitch),
-        math.cos(yaw),
-        math.sin(yaw),
-    )
+    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
+                              math.cos(yaw), math.sin(yaw))
     rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
     ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
     rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
@@ -93,11 +87,11 @@ def test_torque_free_rotation_conserves_energy_and_angular_momentum() -> None:
     vp = _vp(inertia=tuple(inertia), ca=(0.0, 0.0, 0.0))
     x = np.zeros(N_STATE)
     x[P], x[Q], x[R] = 3.0, 1.0, -2.0
-    w0 = x[P : R + 1].copy()
+    w0 = x[P:R + 1].copy()
     e0 = 0.5 * np.sum(inertia * w0**2)
     l0 = np.linalg.norm(inertia * w0)
     x1 = _integrate(x, np.zeros(N_INPUT), vp, 0.002, 5.0)
-    w1 = x1[P : R + 1]
+    w1 = x1[P:R + 1]
     assert not np.allclose(w1, w0, atol=1e-3)  # the body really tumbles
     assert abs(0.5 * np.sum(inertia * w1**2) / e0 - 1.0) < 1e-8
     assert abs(np.linalg.norm(inertia * w1) / l0 - 1.0) < 1e-8
@@ -109,7 +103,7 @@ def test_euler_kinematics_match_the_rotation_matrix() -> None:
     x = np.zeros(N_STATE)
     x[ROLL], x[PITCH], x[YAW] = 0.3, -0.2, 0.5
     w = np.array([0.7, 0.4, -0.6])
-    x[P : R + 1] = w
+    x[P:R + 1] = w
     t = 1.5
     x1 = _integrate(x, np.zeros(N_INPUT), vp, 0.001, t)
     skew = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])

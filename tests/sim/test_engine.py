@@ -46,9 +46,8 @@ def test_manual_gains_hover_shows_the_attitude_limit_cycle(rotor_model: str) -> 
     assert tr.evaluation.raw["attitude_oscillation"] > 10 * quiet.evaluation.raw["attitude_oscillation"]
 
 
-@pytest.mark.parametrize(
-    ("mission", "lo", "hi"), [("training_composite", 73.0, 90.0), ("unseen_test", 60.0, 74.0)]
-)
+@pytest.mark.parametrize(("mission", "lo", "hi"),
+                         [("training_composite", 73.0, 90.0), ("unseen_test", 60.0, 74.0)])
 def test_manual_baseline_completes_the_missions(rotor_model: str, mission: str, lo: float, hi: float) -> None:
     """Without turbulence the manual gains reach every waypoint; times within ~10 % of the
     prototype's ~81 s and ~67 s (physics.md; companion code: 80.5 s and 65.4 s)."""
@@ -88,7 +87,7 @@ def test_batch_equals_single_and_is_deterministic(rotor_model: str) -> None:
     seeds = np.array([0, 1, 2, 3, 3, 5])
     batch = evaluate(g, sc, seeds)
     again = evaluate(g, sc, seeds)
-    singles = [evaluate(g[i : i + 1], sc, seeds[i : i + 1])[0] for i in range(len(seeds))]
+    singles = [evaluate(g[i:i + 1], sc, seeds[i:i + 1])[0] for i in range(len(seeds))]
     for x, y, z in zip(batch, again, singles, strict=True):
         assert x.to_dict() | {"wall_time_s": 0} == y.to_dict() | {"wall_time_s": 0}
         assert x == z  # bit-identical cost, terms, raw, metrics (wall time excluded)
@@ -111,20 +110,12 @@ def test_turbulence_seed_changes_the_flight_unless_fixed(rotor_model: str) -> No
 def test_same_result_in_another_process(rotor_model: str) -> None:
     sc = mission_scenario(rotor_model, "unseen_test", turbulence=True)
     ev = evaluate(named_gains("manual")[None], sc, [5])[0]
-    code = (
-        "import json; from sim.engine import evaluate; from sim.gains import named_gains; "
-        "from sim.params import Scenario; import sys; "
-        "sc = Scenario.from_dict(json.loads(sys.stdin.read())); "
-        "print(json.dumps(evaluate(named_gains('manual')[None], sc, [5])[0].to_dict()))"
-    )
-    out = subprocess.run(
-        [sys.executable, "-c", code],
-        input=json.dumps(sc.to_dict()),
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=300,
-    )
+    code = ("import json; from sim.engine import evaluate; from sim.gains import named_gains; "
+            "from sim.params import Scenario; import sys; "
+            "sc = Scenario.from_dict(json.loads(sys.stdin.read())); "
+            "print(json.dumps(evaluate(named_gains('manual')[None], sc, [5])[0].to_dict()))")
+    out = subprocess.run([sys.executable, "-c", code], input=json.dumps(sc.to_dict()), capture_output=True,
+                         text=True, check=True, timeout=300)
     other = Evaluation.from_dict(json.loads(out.stdout.strip().splitlines()[-1]))
     assert other == ev
 
@@ -149,9 +140,8 @@ def test_bad_gains_give_a_finite_penalty_with_a_reason(rotor_model: str, bad: fl
 
 def test_extreme_gain_vectors_never_raise(rotor_model: str) -> None:
     sc = mission_scenario(rotor_model, "unseen_test", turbulence=True)
-    g = np.array(
-        [np.full(15, 1e12), np.zeros(15), np.full(15, 1e5), np.full(15, 1e-9), named_gains("companion-gwo")]
-    )
+    g = np.array([np.full(15, 1e12), np.zeros(15), np.full(15, 1e5), np.full(15, 1e-9),
+                  named_gains("companion-gwo")])
     evs = evaluate(g, sc, np.arange(5))
     for ev in evs:
         assert math.isfinite(ev.cost)
@@ -206,21 +196,12 @@ def test_compiled_kernel_matches_the_interpreted_python(rotor_model: str) -> Non
     d = mission_scenario(rotor_model, "unseen_test", turbulence=True).to_dict()
     d["mission"] = m
     d["sim"]["horizon_s"] = 3.0
-    code = (
-        "import json, sys; from sim.engine import evaluate; from sim.gains import named_gains; "
-        "from sim.params import Scenario; sc = Scenario.from_dict(json.loads(sys.stdin.read())); "
-        "print(json.dumps(evaluate(named_gains('manual')[None], sc, [2])[0].to_dict()))"
-    )
+    code = ("import json, sys; from sim.engine import evaluate; from sim.gains import named_gains; "
+            "from sim.params import Scenario; sc = Scenario.from_dict(json.loads(sys.stdin.read())); "
+            "print(json.dumps(evaluate(named_gains('manual')[None], sc, [2])[0].to_dict()))")
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-    out = subprocess.run(
-        [sys.executable, "-c", code],
-        input=json.dumps(d),
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=600,
-        env=env,
-    )
+    out = subprocess.run([sys.executable, "-c", code], input=json.dumps(d), capture_output=True, text=True,
+                         check=True, timeout=600, env=env)
     interpreted = Evaluation.from_dict(json.loads(out.stdout.strip().splitlines()[-1]))
     from sim.params import Scenario
 

@@ -49,14 +49,8 @@ def test_unsaturated_allocation_returns_the_command(table) -> None:
     rpm = np.zeros(4)
     for _ in range(200):
         v = rng.uniform(0.0, 3.0)
-        u = np.array(
-            [
-                rng.uniform(40.0, 70.0),
-                rng.uniform(-0.5, 0.5),
-                rng.uniform(-0.5, 0.5),
-                rng.uniform(-0.05, 0.05),
-            ]
-        )
+        u = np.array([rng.uniform(40.0, 70.0), rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5),
+                      rng.uniform(-0.05, 0.05)])
         mix(u[0], u[1], u[2], u[3], ARM, kappa, t_tab, rs, vs, v, RPM_MAX, rpm)
         got = _produced(table, rpm, v)
         np.testing.assert_allclose(got[:3], u[:3], rtol=1e-9, atol=1e-9 * u[0])
@@ -76,17 +70,14 @@ def test_hover_command_gives_four_equal_hover_rpms(table) -> None:
     assert abs(_produced(table, rpm, 0.0)[3]) < 1e-12  # no yaw moment at hover
 
 
-@pytest.mark.parametrize(
-    "u",
-    [
-        (1e4, 0.0, 0.0, 0.0),  # far beyond max thrust
-        (-50.0, 0.0, 0.0, 0.0),  # negative thrust
-        (160.0, 5.0, 0.0, 0.0),  # full thrust plus a roll moment
-        (20.0, 0.0, -50.0, 0.0),  # pitch moment beyond what the rotors can give
-        (50.0, 0.0, 0.0, 5.0),  # huge yaw demand
-        (50.0, 3.0, -2.0, 1.0),
-    ],
-)
+@pytest.mark.parametrize("u", [
+    (1e4, 0.0, 0.0, 0.0),  # far beyond max thrust
+    (-50.0, 0.0, 0.0, 0.0),  # negative thrust
+    (160.0, 5.0, 0.0, 0.0),  # full thrust plus a roll moment
+    (20.0, 0.0, -50.0, 0.0),  # pitch moment beyond what the rotors can give
+    (50.0, 0.0, 0.0, 5.0),  # huge yaw demand
+    (50.0, 3.0, -2.0, 1.0),
+])
 def test_saturation_is_sane(table, u) -> None:
     """Rotor speeds stay in [0, max]; roll/pitch moments keep their sign (they come before the
     collective), and the yaw share gives way first."""

@@ -39,21 +39,18 @@ def test_reference_missions_load() -> None:
         load_mission("nope")
 
 
-@pytest.mark.parametrize(
-    ("waypoints", "field"),
-    [
-        ([], "waypoints"),
-        ([{"x": 0, "y": 0, "z": 1}] * 1001, "waypoints"),
-        ([{"x": float("nan"), "y": 0, "z": 1}], r"waypoints\[0\].x"),
-        ([{"x": 0, "y": 2e4, "z": 1}], r"waypoints\[0\].y"),
-        ([{"x": 0, "y": 0, "z": 1}, {"x": 0, "y": 0, "z": -1}], r"waypoints\[1\].z"),
-        ([{"x": 0, "y": 0, "z": 1001}], r"waypoints\[0\].z"),
-        ([{"x": 0, "y": 0, "z": 5, "cruise_speed_m_s": 0}], "cruise_speed"),
-        ([{"x": 0, "y": 0, "z": 5, "cruise_speed_m_s": 51}], "cruise_speed"),
-        ([{"x": 0, "y": 0}], r"waypoints\[0\].z"),
-        ([{"x": "a", "y": 0, "z": 1}], r"waypoints\[0\].x"),
-    ],
-)
+@pytest.mark.parametrize(("waypoints", "field"), [
+    ([], "waypoints"),
+    ([{"x": 0, "y": 0, "z": 1}] * 1001, "waypoints"),
+    ([{"x": float("nan"), "y": 0, "z": 1}], r"waypoints\[0\].x"),
+    ([{"x": 0, "y": 2e4, "z": 1}], r"waypoints\[0\].y"),
+    ([{"x": 0, "y": 0, "z": 1}, {"x": 0, "y": 0, "z": -1}], r"waypoints\[1\].z"),
+    ([{"x": 0, "y": 0, "z": 1001}], r"waypoints\[0\].z"),
+    ([{"x": 0, "y": 0, "z": 5, "cruise_speed_m_s": 0}], "cruise_speed"),
+    ([{"x": 0, "y": 0, "z": 5, "cruise_speed_m_s": 51}], "cruise_speed"),
+    ([{"x": 0, "y": 0}], r"waypoints\[0\].z"),
+    ([{"x": "a", "y": 0, "z": 1}], r"waypoints\[0\].x"),
+])
 def test_user_missions_are_validated(waypoints: list, field: str) -> None:
     with pytest.raises(ValueError, match=field):
         Mission.from_waypoints(waypoints)

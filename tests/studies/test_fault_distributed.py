@@ -250,20 +250,8 @@ def test_restarted_scheduler_adopts_the_generation_in_flight(  # type: ignore[no
         ref = create_study(s, _spec("adopt-reference", n=n, batch=batch)).id
     assert Scheduler(store, local_pool).drive(ref) == "completed"
     env = python_env(HUSHTUNE_LEASE_TTL_S="1.5", HUSHTUNE_POLL_INTERVAL_S="0.2")
-    args = (
-        "scheduler",
-        "--db",
-        pg_url,
-        "--executor",
-        "celery",
-        "--broker",
-        redis_url,
-        "--chunk-size",
-        "3",
-        "--study",
-        str(sid),
-        "--until-idle",
-    )
+    args = ("scheduler", "--db", pg_url, "--executor", "celery", "--broker", redis_url,
+            "--chunk-size", "3", "--study", str(sid), "--until-idle")
     with celery_workers(redis_url, 1, log_dir=tmp_path):
         first = hushtune(*args, env=env, log=tmp_path / "first.log")
         try:
@@ -282,9 +270,7 @@ def test_restarted_scheduler_adopts_the_generation_in_flight(  # type: ignore[no
     assert "adopted" in log, log[-3000:]
     assert max(t.attempts for t in trials) == 1, "a trial was sent again although its task survived"
     with store.transaction() as s:
-        want = [
-            (t.number, t.gains, t.cost)
-            for t in s.scalars(select(Trial).where(Trial.study_id == ref).order_by(Trial.number))
-        ]
+        want = [(t.number, t.gains, t.cost) for t in
+                s.scalars(select(Trial).where(Trial.study_id == ref).order_by(Trial.number))]
     assert [(t.number, t.gains, t.cost) for t in trials] == want
     store.dispose()
