@@ -80,7 +80,7 @@ def create_app(
         trials,
     )
     from api.runner import EvaluationRunner
-    from api.seed import seed
+    from services.catalog import seed
 
     settings = settings or get_api_settings()
     own_store = store is None

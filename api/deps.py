@@ -11,21 +11,19 @@
 
 from __future__ import annotations
 
-import datetime as dt
-import threading
-import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Annotated, Any
 
 from fastapi import Depends, Path, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
-from sqlalchemy import select
 
-from api import keys
 from api.errors import Forbidden, NotFound, Unauthorized
 from api.settings import ApiSettings
+from services import keys
+from services.store import queries
 from services.store.db import Store
-from services.store.models import ApiKey, Campaign, Controller, Study
+from services.store.models import Campaign, Controller, Study
 
 
 @dataclass(frozen=True)
@@ -57,53 +55,18 @@ StoreDep = Annotated[Store, Depends(get_store)]
 SettingsDep = Annotated[ApiSettings, Depends(get_settings)]
 
 _bearer = HTTPBearer(auto_error=False, description="An API key made with `hushtune apikey create`.")
-_LAST_USED_EVERY_S = 60.0
-_last_used: dict[int, float] = {}
-_last_used_lock = threading.Lock()
-
-
-def _touch(store: Store, key_id: int) -> None:
-    """Record `last_used_at`, at most once a minute per key (a write per request would serialize reads)."""
-    now = time.monotonic()
-    with _last_used_lock:
-        if now - _last_used.get(key_id, -1e18) < _LAST_USED_EVERY_S:
-            return
-        _last_used[key_id] = now
-    try:
-        with store.transaction(write=True) as session:
-            row = session.get(ApiKey, key_id)
-            if row is not None:
-                row.last_used_at = dt.datetime.now(dt.UTC)
-    except Exception:
-        pass
 
 
 def authenticate(store: Store, token: str) -> Principal:
-    """Find the key for a presented token, in constant time per candidate.
+    """The key of a presented token (``services.keys.authenticate``).
 
     Raises:
         Unauthorized: malformed, unknown or revoked key.
     """
-    prefix = keys.parse_prefix(token)
-    rows: list[Any] = []
-    if prefix is not None:
-        with store.transaction() as session:
-            rows = list(
-                session.execute(
-                    select(ApiKey.id, ApiKey.name, ApiKey.key_hash, ApiKey.scopes, ApiKey.revoked_at).where(
-                        ApiKey.prefix == prefix
-                    )
-                )
-            )
-    match = None
-    for row in rows or [None]:
-        # Always hash and compare once, even on a miss, so timing does not reveal the prefix.
-        if keys.verify(token, row.key_hash if row is not None else None):
-            match = row
-    if match is None or match.revoked_at is not None:
+    found = keys.authenticate(store, token)
+    if found is None:
         raise Unauthorized("invalid or revoked API key")
-    _touch(store, match.id)
-    return Principal(key_id=match.id, name=match.name, scopes=tuple(match.scopes or ()))
+    return Principal(key_id=found.key_id, name=found.name, scopes=found.scopes)
 
 
 def _principal(
@@ -154,9 +117,9 @@ ControllerId = Annotated[int, Path(ge=1, le=2**31 - 1, description="Controller i
 EvaluationId = Annotated[int, Path(ge=1, le=2**31 - 1, description="Controller evaluation id.")]
 
 
-def _owned(store: Store, model: type, ident: int, principal: Principal, what: str) -> Any:
+def _owned(store: Store, find: Callable[[Any, int], Any], ident: int, principal: Principal, what: str) -> Any:
     with store.transaction() as session:
-        row = session.get(model, ident)
+        row = find(session, ident)
     if row is None:
         raise NotFound(f"{what} {ident} not found")
     if not principal.owns(row.owner_key_id):
@@ -165,15 +128,15 @@ def _owned(store: Store, model: type, ident: int, principal: Principal, what: st
 
 
 def owned_study(store: StoreDep, principal: WriteKey, study_id: StudyId) -> Study:
-    return _owned(store, Study, study_id, principal, "study")
+    return _owned(store, queries.get_study, study_id, principal, "study")
 
 
 def owned_campaign(store: StoreDep, principal: WriteKey, campaign_id: CampaignId) -> Campaign:
-    return _owned(store, Campaign, campaign_id, principal, "campaign")
+    return _owned(store, queries.get_campaign, campaign_id, principal, "campaign")
 
 
 def owned_controller(store: StoreDep, principal: WriteKey, controller_id: ControllerId) -> Controller:
-    return _owned(store, Controller, controller_id, principal, "controller")
+    return _owned(store, queries.get_controller, controller_id, principal, "controller")
 
 
 OwnedStudy = Annotated[Study, Depends(owned_study)]

@@ -11,6 +11,10 @@ so that clients need one parser, and a 422 always names the failing field. Handl
 :class:`ApiError` (or one of its subclasses); the exception handlers registered by
 :func:`install_error_handlers` turn it, FastAPI's validation errors and Starlette's HTTP errors into
 this body. Database outages become 503, never a 500 with a traceback.
+
+The services' errors (the ``hushtune.errors`` family) are translated here and nowhere else:
+``FieldError`` -> 422 naming its ``field``, ``NotFoundError`` -> 404, ``ConflictError`` -> 409,
+``TooManyStudies`` -> 429, any other ``HushtuneError`` -> 400.
 """
 
 from __future__ import annotations
@@ -25,6 +29,10 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from hushtune import errors as domain
+from services.store.db import StoreConflict, StoreUnavailable
+from services.studies.service import TooManyStudies
 
 log = logging.getLogger("hushtune.api")
 
@@ -217,23 +225,39 @@ def install_error_handlers(app: FastAPI) -> None:
         message = exc.detail if isinstance(exc.detail, str) else code.replace("_", " ")
         return error_response(exc.status_code, code, message, headers=getattr(exc, "headers", None))
 
+    @app.exception_handler(domain.HushtuneError)
+    async def _domain(request: Request, exc: domain.HushtuneError) -> JSONResponse:
+        return domain_response(exc)
+
     @app.exception_handler(Exception)
     async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
-        from sqlalchemy.exc import IntegrityError, OperationalError
-        from sqlalchemy.exc import TimeoutError as PoolTimeout
-
-        from services.store.db import StoreError, StoreUnavailable
-
-        if isinstance(exc, StoreError) and isinstance(exc.__cause__, IntegrityError):
+        if isinstance(exc, StoreConflict):
             return error_response(
                 409, "conflict", "the request conflicts with stored data (a duplicate name?)"
             )
-        if isinstance(exc, (OperationalError, PoolTimeout, StoreUnavailable)):
+        if isinstance(exc, StoreUnavailable):
             log.warning("database unavailable on %s %s: %s", request.method, request.url.path, exc)
             return error_response(503, "unavailable", "the database is unavailable; retry later")
         # NOTE: the path only, never headers: the Authorization header carries the key.
         log.exception("unexpected error on %s %s", request.method, request.url.path)
         return error_response(500, "internal_error", "internal error")
+
+
+def domain_response(exc: domain.HushtuneError) -> JSONResponse:
+    """The HTTP answer to an error of the services (see the module docstring)."""
+    message = str(exc)
+    if isinstance(exc, domain.FieldError):
+        field = FieldError(field=exc.field or "body", location="body", reason=exc.reason, type="value_error")
+        return error_response(422, "validation_error", message, [field])
+    if isinstance(exc, domain.NotFoundError):
+        return error_response(404, "not_found", message)
+    if isinstance(exc, domain.ConflictError):
+        named = getattr(exc, "field", None)
+        fields = [FieldError(field=named, location="body", reason=message)] if named else []
+        return error_response(409, "conflict", message, fields)
+    if isinstance(exc, TooManyStudies):
+        return error_response(429, "too_many_requests", message)
+    return error_response(400, "bad_request", message)
 
 
 # Responses every router documents, so that the OpenAPI schema describes the real error bodies

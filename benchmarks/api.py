@@ -56,7 +56,7 @@ def fresh_database() -> str:
 
 def populate(url: str, n_trials: int) -> tuple[int, str]:
     """Schema, one key, one completed study with `n_trials` trials; returns (study id, key)."""
-    from api.service.apikeys import create_key
+    from services.keys import create_key
     from services.store.db import Store, make_engine
     from services.store.migrate import upgrade
     from services.studies.service import create_study
@@ -168,7 +168,7 @@ def main() -> int:
     try:
         with httpx.Client(base_url=base, headers=headers, timeout=30.0) as client:
             # The first convergence request scans the study once (window query); later ones read
-            # only trials past the finished prefix (see api/service/trials.py). Report both.
+            # only trials past the finished prefix (see services/studies/convergence.py). Report both.
             cold, _ = timed(client, paths["convergence"], 1)
             results["cold_ms_convergence"] = round(cold[0], 2)
             for path in paths.values():  # warm-up: connections, plans, caches

@@ -73,6 +73,10 @@ MAX_WAYPOINTS: int = 1000
 """Most waypoints a mission may have (the simulator preallocates per waypoint)."""
 MAX_CRUISE_SPEED_M_S: float = 50.0
 """Fastest cruise speed a waypoint may ask for [m/s]."""
+MAX_COORDINATE_M: float = 10_000.0
+"""Largest |x| or |y| of a waypoint or a start position [m]."""
+MAX_ALTITUDE_M: float = 1000.0
+"""Highest waypoint altitude [m] (z up, the ground at 0)."""
 
 
 # --- statuses ---------------------------------------------------------------------------------

@@ -7,10 +7,20 @@ from typing import Annotated
 from fastapi import APIRouter, Query, Response
 
 from api.deps import CampaignId, OwnedCampaign, ReadKey, StoreDep, WriteKey
+from api.present.catalog import campaign_public, summary_public
 from api.schemas.campaigns import CampaignCreate, CampaignPublic, CampaignsPublic, CampaignSummary
-from api.service import campaigns as service
+from services import catalog
+from services.store import queries
+from services.store.db import Store
+from services.studies import campaigns
 
 router = APIRouter(prefix="/campaigns", tags=["campaigns"])
+
+
+def _public(store: Store, campaign_id: int) -> CampaignPublic:
+    with store.transaction() as session:
+        c = campaigns.get_campaign(session, campaign_id)
+        return campaign_public(c, queries.campaign_statuses(session, campaign_id))
 
 
 @router.post("", status_code=201, response_model=CampaignPublic)
@@ -18,9 +28,29 @@ def create_campaign(
     body: CampaignCreate, store: StoreDep, principal: WriteKey, response: Response
 ) -> CampaignPublic:
     """Submit a campaign: every study is created in one transaction and queued together."""
-    campaign = service.create_campaign(store, body, principal)
+    items = campaigns.expand(
+        name=body.name,
+        studies_given=body.studies,
+        cases=body.cases,
+        algorithms=body.algorithms,
+        mission=body.mission,
+        budget=body.budget,
+        seed=body.seed,
+    )
+    if any(spec.warm_start == "ziegler-nichols" for _, spec in items):
+        catalog.ensure_ziegler_nichols(store)  # once, before the write transaction
+    with store.transaction(write=True) as session:
+        campaign = campaigns.create_campaign(
+            session,
+            name=body.name,
+            description=body.description,
+            spec=body.model_dump(mode="json", exclude={"studies"}),
+            items=items,
+            owner_key_id=principal.key_id,
+            explicit=bool(body.studies),
+        )
     response.headers["Location"] = f"/api/v1/campaigns/{campaign.id}"
-    return service.get_campaign(store, campaign.id)
+    return _public(store, campaign.id)
 
 
 @router.get("", response_model=CampaignsPublic)
@@ -31,9 +61,11 @@ def list_campaigns(
     offset: Annotated[int, Query(ge=0, le=1_000_000)] = 0,
 ) -> CampaignsPublic:
     """Campaigns, newest first."""
-    rows, count = service.list_campaigns(store, limit, offset)
+    with store.transaction() as session:
+        rows, count = queries.list_campaigns(session, limit=limit, offset=offset)
+        data = [campaign_public(c, queries.campaign_statuses(session, c.id)) for c in rows]
     return CampaignsPublic(
-        data=rows,
+        data=data,
         count=count,
         limit=limit,
         offset=offset,
@@ -44,28 +76,35 @@ def list_campaigns(
 @router.get("/{campaign_id}", response_model=CampaignPublic)
 def get_campaign(campaign_id: CampaignId, store: StoreDep, principal: ReadKey) -> CampaignPublic:
     """A campaign and the status of its studies."""
-    return service.get_campaign(store, campaign_id)
+    return _public(store, campaign_id)
 
 
 @router.get("/{campaign_id}/summary", response_model=CampaignSummary)
 def campaign_summary(campaign_id: CampaignId, store: StoreDep, principal: ReadKey) -> CampaignSummary:
     """Best cost per algorithm and case (paper Table 4), seconds per evaluation and overhead (Table 5)."""
-    return service.summary(store, campaign_id)
+    with store.transaction() as session:
+        return summary_public(campaigns.summary(session, campaign_id))
+
+
+def _transition(store: Store, campaign_id: int, action: str) -> CampaignPublic:
+    with store.transaction(write=True) as session:
+        campaigns.transition(session, campaign_id, action)
+    return _public(store, campaign_id)
 
 
 @router.post("/{campaign_id}/pause", response_model=CampaignPublic)
 def pause_campaign(campaign: OwnedCampaign, store: StoreDep) -> CampaignPublic:
     """Pause every queued or running study of the campaign."""
-    return service.transition(store, campaign, "pause")
+    return _transition(store, campaign.id, "pause")
 
 
 @router.post("/{campaign_id}/resume", response_model=CampaignPublic)
 def resume_campaign(campaign: OwnedCampaign, store: StoreDep) -> CampaignPublic:
     """Resume every paused study of the campaign."""
-    return service.transition(store, campaign, "resume")
+    return _transition(store, campaign.id, "resume")
 
 
 @router.post("/{campaign_id}/cancel", response_model=CampaignPublic)
 def cancel_campaign(campaign: OwnedCampaign, store: StoreDep) -> CampaignPublic:
     """Cancel every unfinished study of the campaign (finished ones keep their results)."""
-    return service.transition(store, campaign, "cancel")
+    return _transition(store, campaign.id, "cancel")

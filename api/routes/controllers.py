@@ -7,9 +7,12 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Query, Response
 
 from api.deps import ControllerId, OwnedController, ReadKey, StoreDep, WriteKey
+from api.errors import NotFound
+from api.gains import to_vector
+from api.present.catalog import controller_public
 from api.schemas.controllers import ControllerCreate, ControllerPublic, ControllersPublic
-from api.service import controllers as service
-from api.service.views import controller_public
+from services import catalog
+from services.store import queries
 
 router = APIRouter(prefix="/controllers", tags=["controllers"])
 
@@ -23,7 +26,8 @@ def list_controllers(
     offset: Annotated[int, Query(ge=0, le=1_000_000)] = 0,
 ) -> ControllersPublic:
     """Controllers, oldest first, optionally by source."""
-    rows, count = service.list_controllers(store, source, limit, offset)
+    with store.transaction() as session:
+        rows, count = queries.list_controllers(session, source=source, limit=limit, offset=offset)
     return ControllersPublic(
         data=[controller_public(r) for r in rows],
         count=count,
@@ -36,7 +40,11 @@ def list_controllers(
 @router.get("/{controller_id}", response_model=ControllerPublic)
 def get_controller(controller_id: ControllerId, store: StoreDep, principal: ReadKey) -> ControllerPublic:
     """One controller and its gains."""
-    return controller_public(service.get_controller(store, controller_id))
+    with store.transaction() as session:
+        row = queries.get_controller(session, controller_id)
+    if row is None:
+        raise NotFound(f"controller {controller_id} not found")
+    return controller_public(row)
 
 
 @router.post("", status_code=201, response_model=ControllerPublic)
@@ -44,7 +52,14 @@ def create_controller(
     body: ControllerCreate, store: StoreDep, principal: WriteKey, response: Response
 ) -> ControllerPublic:
     """Store a named gain set."""
-    row = service.create_controller(store, body, principal)
+    with store.transaction(write=True) as session:
+        row = catalog.create_controller(
+            session,
+            name=body.name,
+            description=body.description,
+            gains=to_vector(body.gains),
+            owner_key_id=principal.key_id,
+        )
     response.headers["Location"] = f"/api/v1/controllers/{row.id}"
     return controller_public(row)
 
@@ -52,5 +67,6 @@ def create_controller(
 @router.delete("/{controller_id}", status_code=204, response_class=Response)
 def delete_controller(controller: OwnedController, store: StoreDep) -> Response:
     """Delete a controller and its evaluations (owner or admin)."""
-    service.delete_controller(store, controller)
+    with store.transaction(write=True) as session:
+        catalog.delete_controller(session, controller.id)
     return Response(status_code=204)

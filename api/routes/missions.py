@@ -7,9 +7,11 @@ from typing import Annotated
 from fastapi import APIRouter, Path, Query, Response
 
 from api.deps import ReadKey, StoreDep, WriteKey
+from api.errors import NotFound
+from api.present.catalog import mission_public
 from api.schemas.missions import MissionCreate, MissionPublic, MissionsPublic
-from api.service import missions as service
-from api.service.views import mission_public
+from services import catalog
+from services.store import queries
 
 router = APIRouter(prefix="/missions", tags=["missions"])
 
@@ -22,7 +24,8 @@ def list_missions(
     offset: Annotated[int, Query(ge=0, le=1_000_000)] = 0,
 ) -> MissionsPublic:
     """Stored missions (the two paper missions first)."""
-    rows, count = service.list_missions(store, limit, offset)
+    with store.transaction() as session:
+        rows, count = queries.list_missions(session, limit=limit, offset=offset)
     return MissionsPublic(
         data=[mission_public(r) for r in rows],
         count=count,
@@ -39,7 +42,11 @@ def get_mission(
     principal: ReadKey,
 ) -> MissionPublic:
     """One mission, by id or name."""
-    return mission_public(service.get_mission(store, mission))
+    with store.transaction() as session:
+        row = queries.find_mission(session, mission)
+    if row is None:
+        raise NotFound(f"mission {mission!r} not found")
+    return mission_public(row)
 
 
 @router.post("", status_code=201, response_model=MissionPublic)
@@ -47,6 +54,13 @@ def create_mission(
     body: MissionCreate, store: StoreDep, principal: WriteKey, response: Response
 ) -> MissionPublic:
     """Store a mission (waypoints are checked as the simulator would)."""
-    row = service.create_mission(store, body, principal)
+    with store.transaction(write=True) as session:
+        row = catalog.create_mission(
+            session,
+            name=body.name,
+            description=body.description,
+            waypoints=[w.model_dump() for w in body.waypoints],
+            owner_key_id=principal.key_id,
+        )
     response.headers["Location"] = f"/api/v1/missions/{row.id}"
     return mission_public(row)

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Query, Request, Response
 from fastapi.responses import StreamingResponse
 
 from api.deps import OwnedStudy, ReadKey, SettingsDep, StoreDep, StudyId, WriteKey
+from api.present.events import study_stream
+from api.present.studies import best_public, convergence_public, study_public, study_summary
 from api.schemas.studies import (
     BestPublic,
     ConvergencePublic,
@@ -16,15 +18,23 @@ from api.schemas.studies import (
     StudyPublic,
     StudyStatus,
 )
-from api.service import best as best_service
-from api.service import convergence as convergence_service
-from api.service import events as events_service
-from api.service import studies as service
-from api.service.views import study_public, study_summary
 from api.sse import MEDIA_TYPE
+from services import catalog
+from services.store import queries
+from services.store.db import Store
+from services.studies import results
+from services.studies import service as studies
+from services.studies.convergence import convergence
 from services.studies.spec import ALGORITHMS, StudySpec
 
 router = APIRouter(prefix="/studies", tags=["studies"])
+
+
+def _transition(store: Store, study_id: int, action: str) -> Any:
+    """Pause, resume or cancel in one unit of work, with the study row locked."""
+    with store.transaction(write=True) as session:
+        return studies.TRANSITIONS[action](session, study_id)
+
 
 Algorithm = Literal[ALGORITHMS]  # type: ignore[valid-type]
 
@@ -34,7 +44,17 @@ def create_study(
     spec: StudySpec, store: StoreDep, settings: SettingsDep, principal: WriteKey, response: Response
 ) -> StudyCreated:
     """Submit a study (a `StudySpec`; everything but name, algorithm and budget has a default)."""
-    study = service.create_study(store, spec, principal, settings.api_max_concurrent_studies_per_key)
+    if spec.warm_start == "ziegler-nichols":
+        # Computed once (and stored) if absent, before the write transaction below opens.
+        catalog.ensure_ziegler_nichols(store)
+    with store.transaction(write=True) as session:
+        study = studies.create_study(
+            session,
+            spec,
+            owner_key_id=principal.key_id,
+            admin=principal.is_admin,
+            max_unfinished=settings.api_max_concurrent_studies_per_key,
+        )
     response.headers["Location"] = f"/api/v1/studies/{study.id}"
     return StudyCreated(**study_public(study).model_dump())
 
@@ -51,15 +71,16 @@ def list_studies(
     offset: Annotated[int, Query(ge=0, le=1_000_000)] = 0,
 ) -> StudiesPublic:
     """Studies, newest first, filtered by status, algorithm, campaign or owner."""
-    rows, count = service.list_studies(
-        store,
-        status=status,
-        algorithm=algorithm,
-        campaign_id=campaign_id,
-        owner_key_id=owner_key_id,
-        limit=limit,
-        offset=offset,
-    )
+    with store.transaction() as session:
+        rows, count = queries.list_studies(
+            session,
+            status=status,
+            algorithm=algorithm,
+            campaign_id=campaign_id,
+            owner_key_id=owner_key_id,
+            limit=limit,
+            offset=offset,
+        )
     return StudiesPublic(
         data=[study_summary(r) for r in rows],
         count=count,
@@ -72,32 +93,35 @@ def list_studies(
 @router.get("/{study_id}", response_model=StudyPublic)
 def get_study(study_id: StudyId, store: StoreDep, principal: ReadKey) -> StudyPublic:
     """A study: spec, status and progress (evaluations, active time, evaluations/s, ETA, best)."""
-    study, number = service.get_study(store, study_id)
+    with store.transaction() as session:
+        study = studies.get_study(session, study_id)
+        number = queries.trial_number(session, study.best_trial_id)
     return study_public(study, number)
 
 
 @router.post("/{study_id}/pause", response_model=StudyPublic)
 def pause_study(study: OwnedStudy, store: StoreDep) -> StudyPublic:
     """Pause a queued or running study (the scheduler stops at the next batch boundary)."""
-    return study_public(service.transition(store, study, "pause"))
+    return study_public(_transition(store, study.id, "pause"))
 
 
 @router.post("/{study_id}/resume", response_model=StudyPublic)
 def resume_study(study: OwnedStudy, store: StoreDep) -> StudyPublic:
     """Resume a paused study (409 for a completed, failed or cancelled one)."""
-    return study_public(service.transition(store, study, "resume"))
+    return study_public(_transition(store, study.id, "resume"))
 
 
 @router.post("/{study_id}/cancel", response_model=StudyPublic)
 def cancel_study(study: OwnedStudy, store: StoreDep) -> StudyPublic:
     """Cancel a study for good (its trials so far are kept)."""
-    return study_public(service.transition(store, study, "cancel"))
+    return study_public(_transition(store, study.id, "cancel"))
 
 
 @router.delete("/{study_id}", status_code=204, response_class=Response)
 def delete_study(study: OwnedStudy, store: StoreDep) -> Response:
     """Delete a study and its trials (owner or admin; not while it runs)."""
-    service.delete_study(store, study)
+    with store.transaction(write=True) as session:
+        studies.delete_study(session, study.id)
     return Response(status_code=204)
 
 
@@ -110,13 +134,15 @@ def get_convergence(
     points: Annotated[int, Query(ge=2, le=5000)] = 200,
 ) -> ConvergencePublic:
     """Best-so-far cost against evaluations or active wall time, downsampled to `points`."""
-    return convergence_service.convergence(store, study_id, x, points)
+    with store.transaction() as session:
+        return convergence_public(convergence(session, study_id, x, points))
 
 
 @router.get("/{study_id}/best", response_model=BestPublic)
 def get_best(study_id: StudyId, store: StoreDep, principal: ReadKey) -> BestPublic:
-    """Best gains and their cost decomposition beside the warm start (or manual) baseline."""
-    return best_service.best_of_study(store, study_id)
+    """Best gains and their cost decomposition beside the study's stored baseline (its warm start)."""
+    with store.transaction() as session:
+        return best_public(results.best_against_baseline(session, study_id))
 
 
 @router.get(
@@ -133,9 +159,10 @@ def study_events(
     max_seconds: Annotated[float | None, Query(gt=0, le=86_400)] = None,
 ) -> StreamingResponse:
     """Server-Sent Events: `progress` on every change, `best` on each new best, `end` when final."""
-    service.get_study(store, study_id)  # 404 before the stream starts
+    with store.transaction() as session:
+        studies.get_study(session, study_id)  # 404 before the stream starts
     limit = min(max_seconds or settings.api_sse_max_s, settings.api_sse_max_s)
-    stream = events_service.study_stream(store, study_id, request, settings.api_sse_interval_s, limit)
+    stream = study_stream(store, study_id, request, settings.api_sse_interval_s, limit)
     return StreamingResponse(
         stream, media_type=MEDIA_TYPE, headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"}
     )

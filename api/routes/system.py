@@ -11,7 +11,8 @@ from pydantic import BaseModel
 from api import prometheus
 from api.deps import ReadKey, SettingsDep, StoreDep
 from api.errors import COMMON_RESPONSES
-from api.service.metrics import metrics_families
+from api.present.metrics import metrics_families
+from services.store import queries
 
 router = APIRouter(tags=["system"])
 
@@ -26,11 +27,9 @@ class Health(BaseModel):
 
 
 def _database_ok(store: StoreDep) -> bool:
-    from sqlalchemy import text
-
     try:
         with store.transaction() as session:
-            session.execute(text("SELECT 1"))
+            queries.ping(session)
         return True
     except Exception:
         return False
@@ -85,5 +84,6 @@ def health(store: StoreDep, settings: SettingsDep) -> JSONResponse:
 def metrics(store: StoreDep, principal: ReadKey) -> PlainTextResponse:
     """Prometheus metrics: studies by status, trials completed and failed, evaluations/s, queue depth."""
     with store.transaction() as session:
-        text = prometheus.render(metrics_families(session))
+        counts = queries.service_counts(session)
+    text = prometheus.render(metrics_families(counts))
     return PlainTextResponse(text, media_type=prometheus.CONTENT_TYPE)

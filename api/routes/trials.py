@@ -7,10 +7,12 @@ from typing import Annotated
 from fastapi import APIRouter, Query
 
 from api.deps import ReadKey, StoreDep, StudyId, TrialId
-from api.errors import Unprocessable
-from api.schemas.trials import TrialPublic, TrialRow, TrialsPublic, TrialStatus
-from api.service import trials as service
-from api.service.views import trial_public
+from api.errors import NotFound, Unprocessable
+from api.present.trials import parse_fields, trial_public, trial_row
+from api.schemas.trials import TrialPublic, TrialsPublic, TrialStatus
+from hushtune.errors import FieldError
+from services.store import queries
+from services.store.queries import TrialSort
 
 router = APIRouter(tags=["trials"])
 
@@ -22,7 +24,7 @@ def list_trials(
     study_id: StudyId,
     store: StoreDep,
     principal: ReadKey,
-    sort: service.TrialSort = "number",
+    sort: TrialSort = "number",
     status: TrialStatus | None = None,
     fields: Annotated[
         str | None,
@@ -36,14 +38,18 @@ def list_trials(
 ) -> TrialsPublic:
     """A page of a study's trials, by number or cost (`-` for descending)."""
     try:
-        selected = service.parse_fields(fields)
-    except ValueError as exc:
-        raise Unprocessable(str(exc), field="fields", location="query") from None
-    rows, count = service.list_trials(
-        store, study_id, sort=sort, status=status, fields=selected, limit=limit, offset=offset
-    )
+        selected = parse_fields(fields)
+    except FieldError as exc:
+        raise Unprocessable(exc.reason, field=exc.field, location="query") from None
+    with store.transaction() as session:
+        count = queries.count_trials(session, study_id, status)
+        if count is None:
+            raise NotFound(f"study {study_id} not found")
+        rows = queries.list_trials(
+            session, study_id, fields=selected, sort=sort, status=status, limit=limit, offset=offset
+        )
     return TrialsPublic(
-        data=[TrialRow(**r) for r in rows],
+        data=[trial_row(r, selected) for r in rows],
         count=count,
         limit=limit,
         offset=offset,
@@ -54,4 +60,8 @@ def list_trials(
 @router.get("/trials/{trial_id}", response_model=TrialPublic)
 def get_trial(trial_id: TrialId, store: StoreDep, principal: ReadKey) -> TrialPublic:
     """One trial: gains, every cost term, indicators, timings, attempts and worker."""
-    return trial_public(service.get_trial(store, trial_id))
+    with store.transaction() as session:
+        trial = queries.get_trial(session, trial_id)
+    if trial is None:
+        raise NotFound(f"trial {trial_id} not found")
+    return trial_public(trial)

@@ -8,10 +8,11 @@ import math
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from api.schemas.common import Page, PublicModel
+from hushtune.names import GAIN_NAMES
 
 
 class ControllerCreate(BaseModel):
-    """A user's gain set: all 15 gains by name (see `sim.gains.GAIN_NAMES`)."""
+    """A user's gain set: all 15 gains by name (see `hushtune.names.GAIN_NAMES`)."""
 
     model_config = ConfigDict(extra="forbid")
 
@@ -22,8 +23,6 @@ class ControllerCreate(BaseModel):
     @field_validator("gains")
     @classmethod
     def _gains(cls, value: dict[str, float]) -> dict[str, float]:
-        from api.gains import GAIN_NAMES
-
         missing = [n for n in GAIN_NAMES if n not in value]
         unknown = [n for n in value if n not in GAIN_NAMES]
         if unknown:

@@ -7,9 +7,9 @@ import datetime as dt
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from api.schemas.common import Page, PublicModel
-from sim.missions import MAX_ALTITUDE_M as Z_MAX_M
-from sim.missions import MAX_COORDINATE_M as XY_LIMIT_M
-from sim.missions import MAX_CRUISE_SPEED_M_S, MAX_WAYPOINTS
+from hushtune.names import MAX_ALTITUDE_M as Z_MAX_M
+from hushtune.names import MAX_COORDINATE_M as XY_LIMIT_M
+from hushtune.names import MAX_CRUISE_SPEED_M_S, MAX_WAYPOINTS
 
 
 class Waypoint(BaseModel):
@@ -35,10 +35,14 @@ class MissionCreate(BaseModel):
     @field_validator("waypoints")
     @classmethod
     def _valid_mission(cls, value: list[Waypoint]) -> list[Waypoint]:
-        from sim.missions import Mission
+        from hushtune.errors import FieldError
+        from services.studies.resolve import sim_mission
 
         # The simulator's own check, so the API never stores a mission the simulator refuses.
-        Mission.from_waypoints([wp.model_dump() for wp in value])
+        try:
+            sim_mission([wp.model_dump() for wp in value], name="new", field="waypoints")
+        except FieldError as exc:
+            raise ValueError(exc.reason) from None
         return value
 
 

@@ -10,6 +10,7 @@ from pydantic import Field
 from api.schemas.common import Page, PublicModel
 
 StudyStatus = Literal["queued", "running", "paused", "completed", "failed", "cancelled"]
+"""``hushtune.names.StudyStatus`` as a literal, so the OpenAPI schema lists the values."""
 
 
 class StudyLinks(PublicModel):
@@ -112,11 +113,18 @@ class TermComparison(PublicModel):
     term: str
     best: float | None
     baseline: float | None
-    change_pct: float | None = Field(description="100 (best - baseline) / baseline; null when baseline is 0.")
+    change_pct: float | None = Field(
+        description="100 (best - baseline) / |baseline|; null when the baseline is missing or 0."
+    )
 
 
 class BestPublic(PublicModel):
-    """The best controller of a study and its cost decomposition against the baseline."""
+    """The best trial of a study and its cost decomposition against the study's stored baseline.
+
+    The baseline is the study's warm start (the manual gains when it has none) flown once, on the
+    study's scenario with trial 0's seed, when the study first ran; it never changes afterwards.
+    Until then (`baseline_status` `not_evaluated`) every baseline value is null.
+    """
 
     study_id: int
     trial_id: int
@@ -124,11 +132,20 @@ class BestPublic(PublicModel):
     cost: float
     gains: dict[str, float]
     controller_id: int | None
-    baseline: Literal["warm_start", "manual"] = Field(
-        description="What the comparison is against: the study's warm start, or the manual gains."
+    baseline: Literal["warm_start", "manual"] | None = Field(
+        description="What the comparison is against: the study's warm start, or the manual gains "
+        "(null until the baseline is evaluated)."
     )
-    baseline_gains: dict[str, float]
+    baseline_gains: dict[str, float] | None
+    baseline_seed: int | None = Field(description="Simulator seed of the baseline flight (trial 0's).")
     baseline_cost: float | None
+    baseline_status: Literal["evaluated", "failed", "not_evaluated"] = Field(
+        description="`not_evaluated`: the scheduler has not flown the baseline yet (queued study, or "
+        "a study older than stored baselines); `failed`: it could not be evaluated."
+    )
+    baseline_note: str | None = Field(
+        description='Why baseline values are null, e.g. "baseline not evaluated yet"; null otherwise.'
+    )
     terms: list[TermComparison]
     metrics: list[TermComparison]
 

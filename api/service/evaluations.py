@@ -28,7 +28,6 @@ from api.schemas.evaluations import (
     SeedResult,
     TracePublic,
 )
-from api.service.studies import value_error_field
 from services.store.db import Store
 from services.store.models import TERM_NAMES, Controller, ControllerEvaluation
 
@@ -68,12 +67,9 @@ def create_evaluation(
     with store.transaction(write=True) as session:
         if session.get(Controller, controller_id) is None:
             raise NotFound(f"controller {controller_id} not found")
-        try:
-            scenario = _scenario_for(body, session)
-            key = scenario_key(scenario)
-        except (ValueError, TypeError) as exc:
-            field, reason = value_error_field(ValueError(str(exc)), "mission")
-            raise Unprocessable(reason, field=field) from None
+        # A bad mission or turbulence setting raises hushtune.errors.FieldError (422 naming it).
+        scenario = _scenario_for(body, session)
+        key = scenario_key(scenario)
         mission_name = body.mission if isinstance(body.mission, str) else "custom"
         row = ControllerEvaluation(
             controller_id=controller_id,

@@ -4,6 +4,10 @@ Each sub-command lives in its own module in this package and exposes
 ``register(subparsers) -> None``, which adds its parser and sets
 ``func=handler`` (``handler(args) -> int``). Modules are discovered here, so
 adding a command never edits this file.
+
+The CLI is the composition root: it alone may import both ``api`` and the services, and
+nothing imports it. Errors of the ``hushtune.errors`` family (a ``FieldError`` naming the bad
+field, a missing study, an illegal transition) print one line and exit 2, like ``CliError``.
 """
 
 from __future__ import annotations
@@ -17,6 +21,10 @@ from collections.abc import Sequence
 
 class CliError(Exception):
     """A user-facing error: printed as one line, exit code 2, no traceback."""
+
+
+def _one_line(exc: BaseException) -> str:
+    return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -41,10 +49,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if func is None:
         parser.print_help()
         return 2
+    from hushtune.errors import HushtuneError
+
     try:
         return int(func(args) or 0)
-    except CliError as exc:
-        print(f"hushtune {args.command}: error: {exc}", file=sys.stderr)
+    except (CliError, HushtuneError) as exc:
+        # A FieldError reads "field: reason"; not-found and conflict errors name their object.
+        print(f"hushtune {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"hushtune {args.command}: interrupted", file=sys.stderr)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from typing import Any
 
 from services.cli import CliError
 
@@ -31,13 +32,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=handle)
 
 
-def _store(url: str | None):
-    from api.settings import get_api_settings
+def _store(url: str | None) -> Any:
+    from services.settings import get_settings
     from services.store import SchemaMismatch, StoreError, open_store
 
     try:
         # A key for a brand-new embedded database is a normal first step: create its schema.
-        return open_store(url or get_api_settings().database_url, create_if_blank=True)
+        return open_store(url or get_settings().database_url, create_if_blank=True)
     except SchemaMismatch as exc:
         raise CliError(str(exc)) from None
     except (StoreError, ValueError) as exc:
@@ -45,15 +46,12 @@ def _store(url: str | None):
 
 
 def handle(args: argparse.Namespace) -> int:
-    from api.service import apikeys
+    from services import keys as apikeys
 
     store = _store(args.db)
     try:
         if args.apikey_command == "create":
-            try:
-                key, row = apikeys.create_key(store, args.name, args.scopes)
-            except ValueError as exc:
-                raise CliError(str(exc)) from None
+            key, row = apikeys.create_key(store, args.name, args.scopes)  # FieldError: one line
             if args.json:
                 print(
                     json.dumps(
@@ -71,10 +69,7 @@ def handle(args: argparse.Namespace) -> int:
                 print(f"# key {row.id} ({row.name}, scopes {','.join(row.scopes)}); shown once, store it now")
             return 0
         if args.apikey_command == "revoke":
-            try:
-                row = apikeys.revoke_key(store, args.key)
-            except ValueError as exc:
-                raise CliError(str(exc)) from None
+            row = apikeys.revoke_key(store, args.key)  # KeyNotFound / FieldError: one line
             print(f"revoked key {row.id} ({row.name}, prefix {row.prefix})")
             return 0
         rows = apikeys.list_keys(store)

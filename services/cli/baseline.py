@@ -4,6 +4,11 @@ Examples::
 
     hushtune baseline ziegler-nichols
     hushtune baseline ziegler-nichols --json --hold manual
+    hushtune baseline ziegler-nichols --save          # store as controller "ziegler-nichols"
+
+``--save`` stores the gains as the controller a ``"ziegler-nichols"`` warm start uses, so studies
+never run the procedure themselves (only ``--hold tuned``, the default, may be saved: it is the
+procedure a warm start means).
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ import json
 from typing import Any
 
 from services.cli import CliError
+from services.cli._common import add_db_argument, open_database, settings_for
 
 
 def register(subparsers: Any) -> None:
@@ -31,6 +37,10 @@ def register(subparsers: Any) -> None:
     zn.add_argument("--mission", default="training_composite",
                     help="mission for the cost (default training_composite)")
     zn.add_argument("--json", action="store_true", help="print JSON")
+    zn.add_argument("--save", action="store_true",
+                    help='store the gains as controller "ziegler-nichols" (source ziegler-nichols), the one '
+                         'a "ziegler-nichols" warm start uses')
+    add_db_argument(zn)
     zn.set_defaults(func=handler)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
@@ -45,6 +55,9 @@ def handler(args: argparse.Namespace) -> int:
 
     if not 0 <= args.bisections <= 40:
         raise CliError("--bisections must be between 0 and 40")
+    if args.save and (args.hold != "tuned" or args.bisections != 10):
+        raise CliError("--save stores the default procedure only (--hold tuned, --bisections 10)")
+    store = open_database(settings_for(args).database_url, create_if_blank=True) if args.save else None
     try:
         scenario = Scenario.default(mission=args.mission)
     except (ValueError, KeyError) as exc:
@@ -60,6 +73,13 @@ def handler(args: argparse.Namespace) -> int:
     out["cost"] = {"ziegler_nichols": zn_ev.cost, "manual": man_ev.cost}
     out["abort_reason"] = {"ziegler_nichols": zn_ev.abort_reason, "manual": man_ev.abort_reason}
     out["terms"] = {"ziegler_nichols": zn_ev.terms, "manual": man_ev.terms}
+    if store is not None:
+        from services.catalog import save_ziegler_nichols
+
+        with store.transaction(write=True) as s:
+            row = save_ziegler_nichols(s, [float(g) for g in result.gains])
+            out["controller"] = {"id": row.id, "name": row.name, "source": row.source}
+        store.dispose()
     if args.json:
         print(json.dumps(out, indent=1))
         return 0
@@ -71,4 +91,6 @@ def handler(args: argparse.Namespace) -> int:
               f"{r['ki']:10.4g} {r['kd']:10.4g} {r['simulations']:10d}")
     print(f"cost on {args.mission}: ziegler-nichols {zn_ev.cost:.2f}"
           f"{' (' + zn_ev.abort_reason + ')' if zn_ev.abort_reason else ''}, manual {man_ev.cost:.2f}")
+    if "controller" in out:
+        print(f"saved as controller {out['controller']['id']} ({out['controller']['name']!r})")
     return 0

@@ -28,7 +28,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _row(study: Any) -> dict[str, Any]:
-    from services.store.queries import study_progress
+    from services.studies.results import study_progress
 
     progress = study_progress(study)
     return {
@@ -37,12 +37,12 @@ def _row(study: Any) -> dict[str, Any]:
         "algorithm": study.algorithm,
         "status": study.status,
         "stop_reason": study.stop_reason,
-        "evaluations": progress["n_done"],
+        "evaluations": progress.evaluations_done,
         "max_evaluations": study.max_evaluations,
         "failed": study.n_failed,
-        "active_seconds": round(study.active_seconds, 3),
-        "evals_per_s": round(progress["evals_per_s"], 3),
-        "eta_s": progress["eta_s"],
+        "active_seconds": round(progress.active_seconds, 3),
+        "evals_per_s": round(progress.evaluations_per_s or 0.0, 3),
+        "eta_s": progress.eta_seconds,
         "best_cost": study.best_cost,
         "lease_owner": study.lease_owner,
         "created_at": study.created_at.isoformat() if study.created_at else None,
@@ -52,13 +52,12 @@ def _row(study: Any) -> dict[str, Any]:
 def _list(args: argparse.Namespace) -> int:
     from services.store.queries import list_studies
 
+    if not 1 <= args.limit <= 1000:
+        raise CliError(f"--limit must be in [1, 1000], got {args.limit}")
     store = open_database(settings_for(args).database_url)
-    try:
-        with store.transaction() as s:
-            rows, total = list_studies(s, status=args.status, limit=args.limit)
-            data = [_row(r) for r in rows]
-    except ValueError as exc:
-        raise CliError(str(exc)) from None
+    with store.transaction() as s:
+        rows, total = list_studies(s, status=args.status, limit=args.limit)
+        data = [_row(r) for r in rows]
     if args.json:
         print(json.dumps({"data": data, "count": total}, indent=2))
         return 0
@@ -71,58 +70,52 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    from services.store.models import TERM_NAMES
-    from services.store.queries import best_trial
-    from services.studies.service import StudyNotFound, get_study
+    from services.cli.tune import report_data
+    from services.studies.service import get_study
 
     store = open_database(settings_for(args).database_url)
     with store.transaction() as s:
-        try:
-            study = get_study(s, args.study_id)
-        except StudyNotFound as exc:
-            raise CliError(str(exc)) from None
+        study = get_study(s, args.study_id)  # StudyNotFound: one line, exit 2
         row = _row(study)
         row["spec"] = study.spec
-        best = best_trial(s, study.id)
-        row["best"] = (
-            None
-            if best is None
-            else {
-                "number": best.number,
-                "cost": best.cost,
-                "gains": best.gains,
-                "terms": {n: getattr(best, n) for n in TERM_NAMES},
-            }
-        )
+    result = report_data(store, args.study_id)
+    row["best"] = (
+        None
+        if result["best_cost"] is None
+        else {
+            "number": result["best_trial"],
+            "cost": result["best_cost"],
+            "gains": result["best_gains"],
+            "terms": result["best_terms"],
+        }
+    )
+    keys = ("baseline", "baseline_seed", "baseline_status", "baseline_note", "baseline_cost")
+    row["baseline"] = {k: result[k] for k in keys}
     if args.json:
         print(json.dumps(row, indent=2))
     else:
         for key, value in row.items():
-            if key not in ("spec", "best"):
+            if key not in ("spec", "best", "baseline"):
                 print(f"{key:>16}: {value}")
         if row["best"]:
             print(f"{'best trial':>16}: #{row['best']['number']} cost {row['best']['cost']:.6g}")
             print(f"{'best gains':>16}: " + ", ".join(f"{g:.6g}" for g in row["best"]["gains"]))
+            base = row["baseline"]
+            if base["baseline_note"]:
+                print(f"{'baseline':>16}: {base['baseline_note']}")
+            else:
+                cost, seed = base["baseline_cost"], base["baseline_seed"]
+                print(f"{'baseline':>16}: {base['baseline']} cost {cost:.6g} (seed {seed})")
     return 0
 
 
 def _control(args: argparse.Namespace) -> int:
-    from services.studies.service import (
-        InvalidTransition,
-        StudyNotFound,
-        cancel_study,
-        pause_study,
-        resume_study,
-    )
+    from services.studies.service import TRANSITIONS
 
-    fn = {"pause": pause_study, "resume": resume_study, "cancel": cancel_study}[args.action]
     store = open_database(settings_for(args).database_url)
-    try:
-        with store.transaction(write=True) as s:
-            study = fn(s, args.study_id)
-            status = study.status
-    except (StudyNotFound, InvalidTransition) as exc:
-        raise CliError(str(exc)) from None
+    with store.transaction(write=True) as s:
+        # StudyNotFound / InvalidTransition print as one line and exit 2 (services.cli.main).
+        status = TRANSITIONS[args.action](s, args.study_id).status
     if args.json:
         print(json.dumps({"id": args.study_id, "status": status}))
     else:

@@ -93,10 +93,7 @@ def build_spec(args: argparse.Namespace) -> Any:
         }
         if args.batch_size is not None:
             data["batch_size"] = args.batch_size
-    try:
-        return parse_spec(data)
-    except ValueError as exc:
-        raise CliError(str(exc)) from None
+    return parse_spec(data)  # a FieldError prints as one line naming the field (exit 2)
 
 
 def _default_name(args: argparse.Namespace) -> str:
@@ -159,9 +156,10 @@ class _Bar:
 
 
 def handle(args: argparse.Namespace) -> int:
+    from hushtune.names import FINAL_STUDY_STATUSES, RUNNABLE_STUDY_STATUSES, StudyStatus
+    from services.catalog import ensure_ziegler_nichols
     from services.executors import make_executor
-    from services.store import StoreError
-    from services.store.models import Study
+    from services.store import StoreError, queries
     from services.studies.engine import Scheduler
     from services.studies.service import create_study, find_resumable, resume_study
 
@@ -169,21 +167,21 @@ def handle(args: argparse.Namespace) -> int:
     settings = settings_for(args, executor=args.executor, chunk_size=args.chunk_size)
     store = open_database(settings.database_url, create_if_blank=True)
     try:
+        if spec.warm_start == "ziegler-nichols":
+            ensure_ziegler_nichols(store)  # computed once and stored, outside the write below
         with store.transaction(write=True) as s:
             study = find_resumable(s, spec)
             resumed = study is not None
             if study is None:
                 study = create_study(s, spec)
-            elif study.status == "paused":
+            elif study.status == StudyStatus.PAUSED:
                 resume_study(s, study.id)
             study_id, status = study.id, study.status
-    except ValueError as exc:
-        raise CliError(str(exc)) from None
     except StoreError as exc:
         raise CliError(str(exc)) from None
-    if status in ("completed", "failed", "cancelled"):
+    if status in FINAL_STUDY_STATUSES:
         _report(store, study_id, args, note=f"study {study_id} already {status}")
-        return 0 if status == "completed" else 1
+        return 0 if status == StudyStatus.COMPLETED else 1
     if resumed and not args.json:
         print(f"resuming study {study_id} ({spec.name})", file=sys.stderr)
     executor = make_executor(settings, workers=args.workers)
@@ -214,9 +212,9 @@ def handle(args: argparse.Namespace) -> int:
             if outcome != "not_acquired" or scheduler.stop_event.is_set():
                 break
             with store.transaction() as s:
-                current = s.get(Study, study_id)
-                if current is None or current.status not in ("queued", "running"):
-                    outcome = current.status if current is not None else "failed"
+                current = queries.get_study(s, study_id)
+                if current is None or current.status not in RUNNABLE_STUDY_STATUSES:
+                    outcome = current.status if current is not None else StudyStatus.FAILED
                     break  # another process finished (or paused) it meanwhile
             if not waited and not args.json:
                 print("waiting for the previous run's lease to expire...", file=sys.stderr)
@@ -230,37 +228,57 @@ def handle(args: argparse.Namespace) -> int:
         print(f"study {study_id} paused; run the same command again to resume", file=sys.stderr)
         return 130
     _report(store, study_id, args)
-    return 0 if outcome == "completed" else 1
+    return 0 if outcome == StudyStatus.COMPLETED else 1
+
+
+def report_data(store: Any, study_id: int) -> dict[str, Any]:
+    """What ``hushtune tune`` prints about a study: ``services.studies.results``, as JSON-able data.
+
+    The best and the baseline are the same numbers as ``GET /studies/{id}/best``: the stored
+    baseline (``studies.baseline``), or None with ``baseline_note`` until it is evaluated.
+    """
+    from hushtune.names import TERM_NAMES
+    from services.store import queries
+    from services.studies.results import NoCompletedTrial, best_against_baseline, study_progress
+
+    with store.transaction() as s:
+        study = queries.get_study(s, study_id)
+        assert study is not None
+        progress = study_progress(study)
+        try:
+            best = best_against_baseline(s, study_id)
+        except NoCompletedTrial:
+            best = None
+    terms = {c.term: c for c in best.terms} if best is not None else {}
+    base = best.baseline if best is not None else None
+    return {
+        "study_id": study.id,
+        "name": study.name,
+        "algorithm": study.algorithm,
+        "status": study.status,
+        "stop_reason": study.stop_reason,
+        "evaluations": progress.evaluations_done,
+        "failed": progress.evaluations_failed,
+        "active_seconds": round(progress.active_seconds, 3),
+        "evals_per_s": round(progress.evaluations_per_s or 0.0, 3),
+        "best_cost": None if best is None else best.cost,
+        "best_trial": None if best is None else best.trial_number,
+        "best_gains": None if best is None else best.gains,
+        "best_terms": None if best is None else {n: terms[n].best for n in TERM_NAMES},
+        "baseline": None if base is None else base.source,
+        "baseline_seed": None if base is None else base.seed,
+        "baseline_status": None if best is None else best.baseline_status,
+        "baseline_note": None if best is None else best.baseline_note,
+        "baseline_cost": None if best is None else terms["total"].baseline,
+        "baseline_terms": None if base is None else {n: terms[n].baseline for n in TERM_NAMES},
+        "best_controller_id": study.best_controller_id,
+    }
 
 
 def _report(store: Any, study_id: int, args: argparse.Namespace, note: str | None = None) -> None:
-    from services.store.models import TERM_NAMES, Study
-    from services.store.queries import best_trial, study_progress, warm_start_trial
+    from hushtune.names import TERM_NAMES
 
-    with store.transaction() as s:
-        study = s.get(Study, study_id)
-        assert study is not None
-        best = best_trial(s, study_id)
-        base = warm_start_trial(s, study)
-        progress = study_progress(study)
-        result = {
-            "study_id": study.id,
-            "name": study.name,
-            "algorithm": study.algorithm,
-            "status": study.status,
-            "stop_reason": study.stop_reason,
-            "evaluations": progress["n_done"],
-            "failed": progress["n_failed"],
-            "active_seconds": round(study.active_seconds, 3),
-            "evals_per_s": round(progress["evals_per_s"], 3),
-            "best_cost": None if best is None else best.cost,
-            "best_trial": None if best is None else best.number,
-            "best_gains": None if best is None else best.gains,
-            "best_terms": None if best is None else {n: getattr(best, n) for n in TERM_NAMES},
-            "baseline_cost": None if base is None else base.cost,
-            "baseline_terms": None if base is None else {n: getattr(base, n) for n in TERM_NAMES},
-            "best_controller_id": study.best_controller_id,
-        }
+    result = report_data(store, study_id)
     if args.json:
         print(json.dumps(result, indent=2))
         return
@@ -270,13 +288,16 @@ def _report(store: Any, study_id: int, args: argparse.Namespace, note: str | Non
         f"study {result['study_id']} {result['name']!r}: {result['status']} ({result['stop_reason']}), "
         f"{result['evaluations']} evaluations ({result['failed']} failed) in {result['active_seconds']:.1f} s"
     )
-    if best is None:
+    if result["best_cost"] is None:
         return
-    print(f"{'term':<22}{'baseline':>14}{'best':>14}")
+    if result["baseline_note"]:
+        print(result["baseline_note"])
+    label = "baseline" if result["baseline"] is None else f"baseline ({result['baseline']})"
+    print(f"{'term':<22}{label:>22}{'best':>14}")
     rows = [("cost", result["baseline_cost"], result["best_cost"])]
     rows += [(n, (result["baseline_terms"] or {}).get(n), result["best_terms"][n]) for n in TERM_NAMES]
     for name, b, v in rows:
         bs = "-" if b is None else f"{b:.4f}"
         vs = "-" if v is None else f"{v:.4f}"
-        print(f"{name:<22}{bs:>14}{vs:>14}")
+        print(f"{name:<22}{bs:>22}{vs:>14}")
     print("best gains: " + ", ".join(f"{g:.6g}" for g in result["best_gains"]))

@@ -22,7 +22,7 @@ from typing import Any
 
 from sqlalchemy import create_engine, event
 from sqlalchemy.engine import Engine
-from sqlalchemy.exc import DBAPIError, OperationalError, SQLAlchemyError
+from sqlalchemy.exc import DBAPIError, IntegrityError, OperationalError, SQLAlchemyError
 from sqlalchemy.orm import Session, sessionmaker
 
 from services.settings import normalize_database_url
@@ -34,6 +34,10 @@ class StoreError(Exception):
 
 class StoreUnavailable(StoreError):
     """The database could not be reached (server down or restarting); retry later."""
+
+
+class StoreConflict(StoreError):
+    """A write broke a unique or foreign-key constraint (a duplicate name, say)."""
 
 
 class SchemaMismatch(StoreError):
@@ -141,6 +145,7 @@ class Store:
 
         Raises:
             StoreUnavailable: the database server could not be reached.
+            StoreConflict: a constraint was violated.
             StoreError: any other database error.
         """
         lock = self._write_lock if write else None
@@ -156,6 +161,8 @@ class Store:
             _safe_rollback(session)
             if _is_disconnect(exc):
                 raise StoreUnavailable(str(exc).splitlines()[0]) from exc
+            if isinstance(exc, IntegrityError):
+                raise StoreConflict(str(exc).splitlines()[0]) from exc
             raise StoreError(str(exc).splitlines()[0]) from exc
         except BaseException:
             _safe_rollback(session)

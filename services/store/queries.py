@@ -1,30 +1,81 @@
-"""Read queries for dashboards, the API and the CLI.
+"""Every read of the study database the API and the CLI issue, in one place.
 
-Contract: every function takes an open session and returns snapshots (ORM
-rows or plain dicts); none writes. Each is served by an index of
-``services.store.models`` so it stays fast with a million trials:
-trials by ``(study_id, number)`` (unique), ``(study_id, status)`` and
-``(study_id, cost)``; studies by status, campaign, owner, creation time.
+Contract: every function takes an open session (``Store.transaction()``) and returns snapshots
+(ORM rows, ``Row`` tuples or plain values); none writes, none raises a domain error (a missing
+row is ``None``; the caller decides what that means). Each query is served by an index of
+``services.store.models`` so it stays fast with a million trials: trials by ``(study_id,
+number)`` (unique), ``(study_id, status)`` and ``(study_id, cost)``; studies by status,
+campaign, owner and creation time; controllers and missions by their unique names.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any, Literal
 
-from sqlalchemy import func, select
+from sqlalchemy import ColumnElement, Row, func, literal_column, select, text
 from sqlalchemy.orm import Session
 
-from services.store.models import Controller, Study, Trial
+from hushtune.names import (
+    EvaluationStatus,
+    StudyStatus,
+    TrialStatus,
+)
+from services.store.models import (
+    METRIC_NAMES,
+    TERM_NAMES,
+    TRIAL_STATUSES,
+    ApiKey,
+    Campaign,
+    Controller,
+    ControllerEvaluation,
+    Mission,
+    Study,
+    Trial,
+)
 
-MAX_PAGE = 1000
+ZIEGLER_NICHOLS_CONTROLLER = "ziegler-nichols"
+"""The fixed name of the stored automated Ziegler-Nichols controller (source ``ziegler-nichols``)."""
+
+TrialSort = Literal["number", "-number", "cost", "-cost"]
+ConvergenceX = Literal["evaluations", "wall_time"]
+Improvement = tuple[int, float, float | None]
+"""A trial that improved the best so far: ``(number, cost, elapsed_s)``."""
 
 
-def _page(limit: int, offset: int) -> tuple[int, int]:
-    if limit < 1 or limit > MAX_PAGE:
-        raise ValueError(f"limit must be in [1, {MAX_PAGE}], got {limit}")
-    if offset < 0:
-        raise ValueError(f"offset must be >= 0, got {offset}")
-    return limit, offset
+def ping(session: Session) -> None:
+    """A round trip to the database (raises the driver's error when it is unreachable)."""
+    session.execute(text("SELECT 1"))
+
+
+# --- studies ------------------------------------------------------------------------------------
+
+STUDY_LISTING_COLUMNS = (
+    Study.id,
+    Study.name,
+    Study.algorithm,
+    Study.status,
+    Study.stop_reason,
+    Study.owner_key_id,
+    Study.campaign_id,
+    Study.created_at,
+    Study.n_complete,
+    Study.n_failed,
+    Study.max_evaluations,
+    Study.max_active_seconds,
+    Study.target_cost,
+    Study.active_seconds,
+    Study.best_cost,
+    Study.best_trial_id,
+    Study.lease_owner,
+)
+"""What a listing shows: no spec, scenario or optimizer state (those can be large)."""
+
+
+def get_study(session: Session, study_id: int) -> Study | None:
+    """One study by id."""
+    return session.get(Study, study_id)
 
 
 def list_studies(
@@ -36,96 +87,64 @@ def list_studies(
     owner_key_id: int | None = None,
     limit: int = 50,
     offset: int = 0,
-) -> tuple[list[Study], int]:
-    """Studies, newest first, with optional filters; returns ``(page, total)``."""
-    limit, offset = _page(limit, offset)
-    stmt = select(Study)
+) -> tuple[list[Row[Any]], int]:
+    """Studies matching the filters, newest first (``STUDY_LISTING_COLUMNS``), and their total."""
+    where: list[ColumnElement[bool]] = []
     if status is not None:
-        stmt = stmt.where(Study.status == status)
+        where.append(Study.status == status)
     if algorithm is not None:
-        stmt = stmt.where(Study.algorithm == algorithm)
+        where.append(Study.algorithm == algorithm)
     if campaign_id is not None:
-        stmt = stmt.where(Study.campaign_id == campaign_id)
+        where.append(Study.campaign_id == campaign_id)
     if owner_key_id is not None:
-        stmt = stmt.where(Study.owner_key_id == owner_key_id)
-    total = session.scalar(select(func.count()).select_from(stmt.subquery())) or 0
-    rows = session.scalars(
-        stmt.order_by(Study.created_at.desc(), Study.id.desc()).limit(limit).offset(offset)
+        where.append(Study.owner_key_id == owner_key_id)
+    count = session.scalar(select(func.count()).select_from(Study).where(*where)) or 0
+    rows = session.execute(
+        select(*STUDY_LISTING_COLUMNS)
+        .where(*where)
+        .order_by(Study.created_at.desc(), Study.id.desc())
+        .limit(limit)
+        .offset(offset)
+    ).all()
+    return list(rows), int(count)
+
+
+def count_unfinished_studies(session: Session, owner_key_id: int) -> int:
+    """Studies of one key that are queued, running or paused."""
+    unfinished = (StudyStatus.QUEUED, StudyStatus.RUNNING, StudyStatus.PAUSED)
+    stmt = (
+        select(func.count())
+        .select_from(Study)
+        .where(Study.owner_key_id == owner_key_id, Study.status.in_([str(s) for s in unfinished]))
     )
-    return list(rows), int(total)
-
-
-def study_progress(study: Study) -> dict[str, Any]:
-    """Progress of a study from its row alone (no trial scan).
-
-    Returns:
-        ``n_done`` (complete + failed), ``n_complete``, ``n_failed``,
-        ``max_evaluations``, ``fraction`` (of the tightest budget, or None),
-        ``active_seconds``, ``evals_per_s`` (over active time), ``eta_s`` (None if
-        unknown), ``best_cost``, ``best_trial_id``.
-    """
-    done = study.n_complete + study.n_failed
-    rate = done / study.active_seconds if study.active_seconds > 0 else 0.0
-    fractions = []
-    if study.max_evaluations:
-        fractions.append(done / study.max_evaluations)
-    if study.max_active_seconds:
-        fractions.append(study.active_seconds / study.max_active_seconds)
-    fraction = min(max(fractions), 1.0) if fractions else None
-    eta: float | None = None
-    if study.status in ("completed", "failed", "cancelled"):
-        eta = 0.0
-    else:
-        etas = []
-        if study.max_evaluations and rate > 0:
-            etas.append(max(study.max_evaluations - done, 0) / rate)
-        if study.max_active_seconds:
-            etas.append(max(study.max_active_seconds - study.active_seconds, 0.0))
-        eta = min(etas) if etas else None
-    return {
-        "n_done": done,
-        "n_complete": study.n_complete,
-        "n_failed": study.n_failed,
-        "max_evaluations": study.max_evaluations,
-        "fraction": fraction,
-        "active_seconds": study.active_seconds,
-        "evals_per_s": rate,
-        "eta_s": eta,
-        "best_cost": study.best_cost,
-        "best_trial_id": study.best_trial_id,
-    }
-
-
-def list_trials(
-    session: Session,
-    study_id: int,
-    *,
-    sort: Literal["number", "cost"] = "number",
-    descending: bool = False,
-    status: str | None = None,
-    limit: int = 100,
-    offset: int = 0,
-) -> list[Trial]:
-    """A page of a study's trials sorted by number or cost (ties by number)."""
-    limit, offset = _page(limit, offset)
-    if sort not in ("number", "cost"):
-        raise ValueError(f"sort must be 'number' or 'cost', got {sort!r}")
-    key = Trial.number if sort == "number" else Trial.cost
-    stmt = select(Trial).where(Trial.study_id == study_id)
-    if status is not None:
-        stmt = stmt.where(Trial.status == status)
-    if sort == "cost":
-        stmt = stmt.where(Trial.cost.is_not(None))
-    order = [key.desc(), Trial.number.desc()] if descending else [key, Trial.number]
-    return list(session.scalars(stmt.order_by(*order).limit(limit).offset(offset)))
-
-
-def count_trials(session: Session, study_id: int, status: str | None = None) -> int:
-    """Number of trials of a study (optionally with one status)."""
-    stmt = select(func.count()).select_from(Trial).where(Trial.study_id == study_id)
-    if status is not None:
-        stmt = stmt.where(Trial.status == status)
     return int(session.scalar(stmt) or 0)
+
+
+def find_studies_named(session: Session, name: str, limit: int = 20) -> list[Study]:
+    """The newest studies with this name (``hushtune tune`` resumes the one with the same spec)."""
+    return list(
+        session.scalars(select(Study).where(Study.name == name).order_by(Study.id.desc()).limit(limit))
+    )
+
+
+# --- trials -------------------------------------------------------------------------------------
+
+
+def status_in(*statuses: str) -> ColumnElement[bool]:
+    """``trials.status IN (...)`` with the statuses written into the SQL, not bound.
+
+    NOTE: psycopg prepares a statement after a few executions and PostgreSQL may then switch to a
+    generic plan, which cannot see that a bound status is rare (say ``pending`` among 100,000
+    ``complete`` trials) and scans the whole study. Literal statuses keep the planner's statistics
+    in play. The values come from the fixed set of trial statuses, never from user text.
+
+    Raises:
+        ValueError: a status that is not a trial status.
+    """
+    for st in statuses:
+        if st not in TRIAL_STATUSES:
+            raise ValueError(f"status: unknown trial status {st!r}")
+    return Trial.status.in_([literal_column(f"'{st}'") for st in statuses])
 
 
 def get_trial(session: Session, trial_id: int) -> Trial | None:
@@ -133,73 +152,351 @@ def get_trial(session: Session, trial_id: int) -> Trial | None:
     return session.get(Trial, trial_id)
 
 
-def convergence(
-    session: Session,
-    study_id: int,
-    *,
-    x: Literal["evaluations", "wall_time"] = "evaluations",
-    points: int = 200,
-) -> list[dict[str, float]]:
-    """Best cost so far against evaluations or active wall time, at most ``points`` points.
-
-    Only the trials that improve the best are returned by the database (a
-    window ``MIN`` over the number order), so the answer is small even for a
-    million trials; it is then thinned to ``points`` keeping the first and last.
-
-    Returns:
-        ``[{"evaluations": n, "wall_time_s": t, "best_cost": c, "trial_number": k}, ...]``.
-    """
-    if x not in ("evaluations", "wall_time"):
-        raise ValueError(f"x must be 'evaluations' or 'wall_time', got {x!r}")
-    if not 2 <= points <= 10_000:
-        raise ValueError(f"points must be in [2, 10000], got {points}")
-    prev_best = func.min(Trial.cost).over(order_by=Trial.number, rows=(None, -1)).label("prev_best")
-    inner = (
-        select(Trial.number, Trial.cost, Trial.elapsed_s, prev_best)
-        .where(Trial.study_id == study_id, Trial.status == "complete")
-        .subquery()
-    )
-    rows = session.execute(
-        select(inner.c.number, inner.c.cost, inner.c.elapsed_s)
-        .where((inner.c.prev_best.is_(None)) | (inner.c.cost < inner.c.prev_best))
-        .order_by(inner.c.number)
-    ).all()
-    out = [
-        {
-            "evaluations": float(n + 1),
-            "wall_time_s": float(t or 0.0),
-            "best_cost": float(c),
-            "trial_number": n,
-        }
-        for n, c, t in rows
-    ]
-    if len(out) > points:
-        step = (len(out) - 1) / (points - 1)
-        out = [out[round(i * step)] for i in range(points)]
-    return out
+def trial_number(session: Session, trial_id: int | None) -> int | None:
+    """The number of a trial (a study's best, say), or None."""
+    if trial_id is None:
+        return None
+    return session.scalar(select(Trial.number).where(Trial.id == trial_id))
 
 
 def best_trial(session: Session, study_id: int) -> Trial | None:
-    """The complete trial with the lowest cost (ties: lowest number)."""
+    """The complete trial with the lowest cost (ties: the lowest number).
+
+    The one definition of a study's best trial: the scheduler stores it as the best controller
+    (``services.studies.records``) and every report reads it through here.
+    """
     return session.scalar(
         select(Trial)
-        .where(Trial.study_id == study_id, Trial.status == "complete")
-        .order_by(Trial.cost, Trial.number)
+        .where(Trial.study_id == study_id, status_in(TrialStatus.COMPLETE), Trial.cost.is_not(None))
+        .order_by(Trial.cost.asc(), Trial.number.asc())
         .limit(1)
     )
 
 
-def warm_start_trial(session: Session, study: Study) -> Trial | None:
-    """The trial that evaluated the study's warm start (the first one asked), if any."""
-    if study.warm_start_gains is None:
+def count_trials(session: Session, study_id: int, status: str | None = None) -> int | None:
+    """Trials of a study (with a status), from the study's counters plus the few unfinished ones.
+
+    The counters move in the same transaction as the trials (store contract), so this is exact
+    without counting 100,000 index entries on every page.
+
+    Returns:
+        The count, or None when there is no such study.
+    """
+    row = session.execute(select(Study.n_complete, Study.n_failed).where(Study.id == study_id)).one_or_none()
+    if row is None:
         return None
-    first = session.scalar(select(Trial).where(Trial.study_id == study.id, Trial.number == 0))
-    if first is not None and first.status == "complete":
-        return first
-    return None
+    if status == TrialStatus.COMPLETE:
+        return int(row.n_complete)
+    if status == TrialStatus.FAILED:
+        return int(row.n_failed)
+    open_states = (status,) if status is not None else (TrialStatus.PENDING, TrialStatus.RUNNING)
+    n_open = session.scalar(
+        select(func.count()).select_from(Trial).where(Trial.study_id == study_id, status_in(*open_states))
+    )
+    return int(n_open or 0) + (0 if status is not None else int(row.n_complete + row.n_failed))
 
 
-def list_controllers(session: Session, *, limit: int = 100, offset: int = 0) -> list[Controller]:
-    """Controllers, oldest first."""
-    limit, offset = _page(limit, offset)
-    return list(session.scalars(select(Controller).order_by(Controller.id).limit(limit).offset(offset)))
+TRIAL_FIELD_COLUMNS: dict[str, tuple[str, ...]] = {
+    "id": ("id",),
+    "number": ("number",),
+    "generation": ("generation",),
+    "status": ("status",),
+    "seed": ("seed",),
+    "cost": ("cost",),
+    "gains": ("gains",),
+    "terms": TERM_NAMES,
+    "indicators": METRIC_NAMES,
+    "abort_reason": ("abort_reason",),
+    "attempts": ("attempts",),
+    "worker": ("worker",),
+    "completed_at": ("completed_at",),
+    "elapsed_s": ("elapsed_s",),
+}
+"""The columns each selectable field of a trial listing reads."""
+
+
+def list_trials(
+    session: Session,
+    study_id: int,
+    *,
+    fields: Sequence[str] = ("id", "number", "status", "cost"),
+    sort: TrialSort = "number",
+    status: str | None = None,
+    limit: int = 100,
+    offset: int = 0,
+) -> list[Row[Any]]:
+    """A page of a study's trials holding only the columns ``fields`` need.
+
+    Args:
+        fields: keys of ``TRIAL_FIELD_COLUMNS``.
+        sort: by number or cost, ``-`` for descending; unfinished trials (no cost) sort last.
+        status: only trials with this status.
+    """
+    names = sorted({c for f in fields for c in TRIAL_FIELD_COLUMNS[f]})
+    cols = [getattr(Trial, c) for c in names]
+    where = [Trial.study_id == study_id]
+    if status is not None:
+        where.append(status_in(status))
+    order = {
+        "number": (Trial.number.asc(),),
+        "-number": (Trial.number.desc(),),
+        "cost": (Trial.cost.asc().nulls_last(), Trial.number.asc()),
+        "-cost": (Trial.cost.desc().nulls_last(), Trial.number.asc()),
+    }[sort]
+    return list(
+        session.execute(select(*cols).where(*where).order_by(*order).limit(limit).offset(offset)).all()
+    )
+
+
+# --- convergence --------------------------------------------------------------------------------
+
+
+def convergence_head(session: Session, study_id: int) -> Row[Any] | None:
+    """The study columns a convergence curve needs: id, created_at, counters, active seconds."""
+    return session.execute(
+        select(Study.id, Study.created_at, Study.n_complete, Study.n_failed, Study.active_seconds).where(
+            Study.id == study_id
+        )
+    ).one_or_none()
+
+
+def finished_prefix(session: Session, study_id: int) -> tuple[int | None, int | None]:
+    """``(first unfinished number, last finished number)`` of a study's trials (None: there is none)."""
+    first_open = session.scalar(
+        select(func.min(Trial.number)).where(
+            Trial.study_id == study_id, status_in(TrialStatus.PENDING, TrialStatus.RUNNING)
+        )
+    )
+    last_done = session.scalar(
+        select(func.max(Trial.number)).where(
+            Trial.study_id == study_id, status_in(TrialStatus.COMPLETE, TrialStatus.FAILED)
+        )
+    )
+    return first_open, last_done
+
+
+def improvements(session: Session, study_id: int, x: ConvergenceX, upto: int) -> list[Improvement]:
+    """The complete trials numbered <= ``upto`` that beat every earlier one, in one window query.
+
+    "Earlier" is by number (``x="evaluations"``) or by active seconds at completion
+    (``"wall_time"``). The database keeps, per trial, the minimum cost of all earlier ones and
+    returns only the rows that beat it, so a study of 100,000 trials sends back a few dozen rows.
+    """
+    order = (Trial.number,) if x == "evaluations" else (func.coalesce(Trial.elapsed_s, 0.0), Trial.number)
+    prev_best = func.min(Trial.cost).over(order_by=order, rows=(None, -1)).label("prev_best")
+    inner = (
+        select(Trial.number, Trial.cost, Trial.elapsed_s, prev_best)
+        .where(
+            Trial.study_id == study_id,
+            Trial.number <= upto,
+            status_in(TrialStatus.COMPLETE),
+            Trial.cost.is_not(None),
+        )
+        .subquery()
+    )
+    stmt = select(inner.c.number, inner.c.cost, inner.c.elapsed_s).where(
+        (inner.c.prev_best.is_(None)) | (inner.c.cost < inner.c.prev_best)
+    )
+    return [(int(r.number), float(r.cost), r.elapsed_s) for r in session.execute(stmt)]
+
+
+def complete_costs(session: Session, study_id: int, lo: int, hi: int | None) -> list[Improvement]:
+    """``(number, cost, elapsed_s)`` of the complete trials numbered in ``(lo, hi]`` (hi None: no bound)."""
+    where = [
+        Trial.study_id == study_id,
+        Trial.number > lo,
+        status_in(TrialStatus.COMPLETE),
+        Trial.cost.is_not(None),
+    ]
+    if hi is not None:
+        where.append(Trial.number <= hi)
+    stmt = select(Trial.number, Trial.cost, Trial.elapsed_s).where(*where)
+    return [(int(r.number), float(r.cost), r.elapsed_s) for r in session.execute(stmt)]
+
+
+# --- controllers and missions -------------------------------------------------------------------
+
+
+def get_controller(session: Session, controller_id: int) -> Controller | None:
+    """One controller by id."""
+    return session.get(Controller, controller_id)
+
+
+def controller_named(session: Session, name: str) -> Controller | None:
+    """The controller with this (unique) name."""
+    return session.scalar(select(Controller).where(Controller.name == name))
+
+
+def find_controller(session: Session, ref: int | str) -> Controller | None:
+    """A controller by id (an int) or by name (a str)."""
+    return get_controller(session, ref) if isinstance(ref, int) else controller_named(session, ref)
+
+
+def ziegler_nichols_controller(session: Session) -> Controller | None:
+    """The stored automated Ziegler-Nichols controller (``hushtune baseline ziegler-nichols --save``)."""
+    return controller_named(session, ZIEGLER_NICHOLS_CONTROLLER)
+
+
+def list_controllers(
+    session: Session, *, source: str | None = None, limit: int = 50, offset: int = 0
+) -> tuple[list[Controller], int]:
+    """Controllers, oldest first, optionally of one source, and their total."""
+    where = [Controller.source == source] if source else []
+    count = session.scalar(select(func.count()).select_from(Controller).where(*where)) or 0
+    rows = session.scalars(
+        select(Controller).where(*where).order_by(Controller.id).limit(limit).offset(offset)
+    )
+    return list(rows), int(count)
+
+
+def study_using_controller(session: Session, controller_id: int) -> int | None:
+    """The id of a study whose best controller this is, if any."""
+    return session.scalar(select(Study.id).where(Study.best_controller_id == controller_id).limit(1))
+
+
+def running_evaluation_of(session: Session, controller_id: int) -> int | None:
+    """The id of a running evaluation of this controller, if any."""
+    return session.scalar(
+        select(ControllerEvaluation.id)
+        .where(
+            ControllerEvaluation.controller_id == controller_id,
+            ControllerEvaluation.status == EvaluationStatus.RUNNING,
+        )
+        .limit(1)
+    )
+
+
+def list_missions(session: Session, *, limit: int = 50, offset: int = 0) -> tuple[list[Mission], int]:
+    """Stored missions, oldest (the packaged ones) first, and their total."""
+    count = session.scalar(select(func.count()).select_from(Mission)) or 0
+    rows = session.scalars(select(Mission).order_by(Mission.id).limit(limit).offset(offset))
+    return list(rows), int(count)
+
+
+def mission_named(session: Session, name: str) -> Mission | None:
+    """The mission with this (unique) name."""
+    return session.scalar(select(Mission).where(Mission.name == name))
+
+
+def find_mission(session: Session, ref: str) -> Mission | None:
+    """A mission by id (a string of digits) or by name."""
+    if ref.isdigit() and len(ref) < 12:
+        return session.get(Mission, int(ref))
+    return mission_named(session, ref)
+
+
+# --- campaigns ----------------------------------------------------------------------------------
+
+
+def get_campaign(session: Session, campaign_id: int) -> Campaign | None:
+    """One campaign by id."""
+    return session.get(Campaign, campaign_id)
+
+
+def list_campaigns(session: Session, *, limit: int = 50, offset: int = 0) -> tuple[list[Campaign], int]:
+    """Campaigns, newest first, and their total."""
+    count = session.scalar(select(func.count()).select_from(Campaign)) or 0
+    rows = session.scalars(select(Campaign).order_by(Campaign.id.desc()).limit(limit).offset(offset))
+    return list(rows), int(count)
+
+
+def campaign_statuses(session: Session, campaign_id: int) -> list[Row[Any]]:
+    """``(id, status)`` of a campaign's studies, in creation order."""
+    stmt = select(Study.id, Study.status).where(Study.campaign_id == campaign_id).order_by(Study.id)
+    return list(session.execute(stmt).all())
+
+
+def campaign_studies(session: Session, campaign_id: int) -> list[Study]:
+    """A campaign's studies, in creation order."""
+    return list(session.scalars(select(Study).where(Study.campaign_id == campaign_id).order_by(Study.id)))
+
+
+# --- API keys -----------------------------------------------------------------------------------
+
+
+def keys_with_prefix(session: Session, prefix: str) -> list[Row[Any]]:
+    """``(id, name, key_hash, scopes, revoked_at)`` of the keys with this public prefix."""
+    stmt = select(ApiKey.id, ApiKey.name, ApiKey.key_hash, ApiKey.scopes, ApiKey.revoked_at).where(
+        ApiKey.prefix == prefix
+    )
+    return list(session.execute(stmt).all())
+
+
+def find_keys(session: Session, ref: str) -> list[ApiKey]:
+    """Keys by id (digits), else by prefix, else the active keys with that name."""
+    if ref.isdigit():
+        row = session.get(ApiKey, int(ref))
+        if row is not None:
+            return [row]
+    rows = list(session.scalars(select(ApiKey).where(ApiKey.prefix == ref)))
+    if rows:
+        return rows
+    return list(session.scalars(select(ApiKey).where(ApiKey.name == ref, ApiKey.revoked_at.is_(None))))
+
+
+def list_keys(session: Session) -> list[ApiKey]:
+    """Every key, oldest first (rows hold the hash, never the key)."""
+    return list(session.scalars(select(ApiKey).order_by(ApiKey.id)))
+
+
+# --- service metrics ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ServiceCounts:
+    """What ``/metrics`` reports, read without scanning trials.
+
+    Attributes:
+        studies: studies per status.
+        trials_complete, trials_failed: sums of the per-study counters.
+        evaluations_per_s: evaluations per active second, summed over running studies.
+        queue_depth: unfinished trials of running studies (``(study_id, status)`` index).
+        evaluations: controller evaluations per status.
+    """
+
+    studies: dict[str, int]
+    trials_complete: int
+    trials_failed: int
+    evaluations_per_s: float
+    queue_depth: int
+    evaluations: dict[str, int]
+
+
+def service_counts(session: Session) -> ServiceCounts:
+    """The numbers of ``/metrics``, in one transaction."""
+    by_status = {
+        s: int(n) for s, n in session.execute(select(Study.status, func.count()).group_by(Study.status))
+    }
+    complete, failed = session.execute(
+        select(func.coalesce(func.sum(Study.n_complete), 0), func.coalesce(func.sum(Study.n_failed), 0))
+    ).one()
+    running = session.execute(
+        select(Study.id, Study.n_complete, Study.n_failed, Study.active_seconds).where(
+            Study.status == StudyStatus.RUNNING
+        )
+    ).all()
+    rate = sum((r.n_complete + r.n_failed) / r.active_seconds for r in running if (r.active_seconds or 0) > 0)
+    queued = 0
+    if running:
+        queued = session.scalar(
+            select(func.count())
+            .select_from(Trial)
+            .where(
+                Trial.study_id.in_([r.id for r in running]),
+                status_in(TrialStatus.PENDING, TrialStatus.RUNNING),
+            )
+        )
+    evals = {
+        s: int(n)
+        for s, n in session.execute(
+            select(ControllerEvaluation.status, func.count()).group_by(ControllerEvaluation.status)
+        )
+    }
+    return ServiceCounts(
+        studies=by_status,
+        trials_complete=int(complete),
+        trials_failed=int(failed),
+        evaluations_per_s=float(rate),
+        queue_depth=int(queued or 0),
+        evaluations=evals,
+    )

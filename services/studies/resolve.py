@@ -3,17 +3,42 @@
 Resolution happens once, when the study is created, and the results are stored
 on the study row (``scenario``, ``scenario_key``, ``warm_start_gains``), so a
 resumed study never depends on a mission or controller that changed since.
+
+Errors are :class:`hushtune.errors.FieldError` with the request's own field path (``mission``,
+``turbulence.settings.x``, ``warm_start.controller``). The simulator's mission check raises a
+plain ``ValueError``; it is wrapped here, at the boundary, with the field it came from.
 """
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Sequence
 from typing import Any
 
-from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from services.store.models import Controller, Mission
+from hushtune.errors import FieldError
+from services.store import queries
 from services.studies.spec import StudySpec
+
+
+def sim_mission(waypoints: Sequence[Any], *, name: str, field: str) -> Any:
+    """A ``sim.missions.Mission`` from waypoint dicts, with the simulator's own checks.
+
+    Args:
+        waypoints: ``{x, y, z, cruise_speed_m_s}`` dicts (or ``[x, y, z]`` lists).
+        name: the mission's name.
+        field: where the waypoints were in the request (``mission``, ``waypoints``).
+
+    Raises:
+        FieldError: naming ``field`` when the simulator refuses the waypoints.
+    """
+    from sim.missions import Mission
+
+    try:
+        return Mission.from_waypoints(list(waypoints), name=name)
+    except (TypeError, ValueError) as exc:
+        raise FieldError(field, str(exc)) from None
 
 
 def build_scenario(spec: StudySpec, session: Session | None = None) -> dict[str, Any]:
@@ -23,42 +48,36 @@ def build_scenario(spec: StudySpec, session: Session | None = None) -> dict[str,
     ``missions`` table (when ``session`` is given).
 
     Raises:
-        ValueError: naming ``mission``, ``turbulence.settings`` or ``cost_weights``.
+        FieldError: naming ``mission``, ``turbulence.settings`` or ``cost_weights``.
     """
     from sim.missions import MISSION_NAMES, load_mission
-    from sim.missions import Mission as SimMission
     from sim.params import CostWeights, Scenario, TurbulenceSettings
 
     if isinstance(spec.mission, str):
         if spec.mission in MISSION_NAMES:
             mission = load_mission(spec.mission)
         else:
-            row = None
-            if session is not None:
-                row = session.scalar(select(Mission).where(Mission.name == spec.mission))
+            row = queries.mission_named(session, spec.mission) if session is not None else None
             if row is None:
                 known = ", ".join(MISSION_NAMES)
-                raise ValueError(
-                    f"mission: unknown mission {spec.mission!r}; use one of {known} or waypoints"
+                raise FieldError(
+                    "mission", f"unknown mission {spec.mission!r}; use one of {known} or waypoints"
                 )
-            mission = SimMission.from_waypoints(row.waypoints, name=row.name)
+            mission = sim_mission(row.waypoints, name=row.name, field="mission")
     else:
-        try:
-            mission = SimMission.from_waypoints([w.model_dump() for w in spec.mission], name="custom")
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"mission: {exc}") from None
+        mission = sim_mission([w.model_dump() for w in spec.mission], name="custom", field="mission")
     turb_kwargs: dict[str, Any] = dict(spec.turbulence.settings)
     for forbidden in ("enabled", "seed_mode", "fixed_seed"):
         if forbidden in turb_kwargs:
-            raise ValueError(f"turbulence.settings.{forbidden}: set it through turbulence.enabled/seeding")
+            raise FieldError(
+                f"turbulence.settings.{forbidden}", "set it through turbulence.enabled and turbulence.seeding"
+            )
     try:
         turbulence = TurbulenceSettings(enabled=spec.turbulence.enabled, **turb_kwargs)
     except TypeError as exc:
-        raise ValueError(f"turbulence.settings: {exc}") from None
+        raise FieldError("turbulence.settings", str(exc)) from None
     weights = CostWeights()
     if spec.cost_weights:
-        import dataclasses
-
         weights = dataclasses.replace(weights, **spec.cost_weights)
     return Scenario(mission=mission, turbulence=turbulence, cost_weights=weights).to_dict()
 
@@ -73,8 +92,13 @@ def scenario_key(scenario: dict[str, Any]) -> str:
 def resolve_warm_start(spec: StudySpec, session: Session | None = None) -> list[float] | None:
     """The warm-start gain vector of a spec (15 floats) or ``None``.
 
+    ``"ziegler-nichols"`` reads the stored automated controller; it never runs the procedure
+    (that is ``services.controllers.ensure_ziegler_nichols``, called before the write
+    transaction that creates the study, or ``hushtune baseline ziegler-nichols --save``).
+
     Raises:
-        ValueError: naming ``warm_start`` when a controller is unknown.
+        FieldError: naming ``warm_start`` (no stored Ziegler-Nichols controller) or
+            ``warm_start.controller`` (unknown controller).
     """
     ws = spec.warm_start
     if ws is None:
@@ -83,34 +107,19 @@ def resolve_warm_start(spec: StudySpec, session: Session | None = None) -> list[
         return [float(g) for g in ws]
     if isinstance(ws, str):
         if ws == "ziegler-nichols":
-            return _ziegler_nichols(session)
+            row = queries.ziegler_nichols_controller(session) if session is not None else None
+            if row is None:
+                raise FieldError(
+                    "warm_start",
+                    "no stored Ziegler-Nichols controller; run `hushtune baseline ziegler-nichols --save`",
+                )
+            return [float(g) for g in row.gains]
         from sim.gains import named_gains
 
         return [float(g) for g in named_gains(ws)]
     if session is None:
-        raise ValueError("warm_start.controller: needs the database to look the controller up")
-    ref = ws.controller
-    stmt = select(Controller).where(Controller.id == ref if isinstance(ref, int) else Controller.name == ref)
-    row = session.scalar(stmt)
-    if row is None:
-        raise ValueError(f"warm_start.controller: no controller {ref!r}")
-    return [float(g) for g in row.gains]
-
-
-def _ziegler_nichols(session: Session | None) -> list[float]:
-    """The automated Ziegler-Nichols gains: a stored controller if present, else computed."""
-    if session is not None:
-        row = session.scalar(select(Controller).where(Controller.source == "ziegler-nichols").limit(1))
-        if row is not None:
-            return [float(g) for g in row.gains]
-    try:
-        from services.baseline import ziegler_nichols as zn
-    except ImportError as exc:  # pragma: no cover - depends on the baseline package
-        raise ValueError("warm_start: the automated Ziegler-Nichols baseline is not available") from exc
-    for name in ("automated_gains", "tune", "ziegler_nichols", "run"):
-        fn = getattr(zn, name, None)
-        if callable(fn):
-            result = fn()
-            gains = getattr(result, "gains", result)
-            return [float(g) for g in gains]
-    raise ValueError("warm_start: the automated Ziegler-Nichols baseline has no entry point")
+        raise FieldError("warm_start.controller", "needs the database to look the controller up")
+    found = queries.find_controller(session, ws.controller)
+    if found is None:
+        raise FieldError("warm_start.controller", f"no controller {ws.controller!r}")
+    return [float(g) for g in found.gains]

@@ -2,7 +2,9 @@
 
 These are the write paths the CLI and the REST API share. Each takes an open
 session (the caller's unit of work, ``Store.transaction(write=True)``) and
-raises ``StudyError`` subclasses for outcomes the caller maps to 404/409.
+raises errors of the ``hushtune.errors`` family the caller maps to its own
+terms: ``FieldError`` (HTTP 422, CLI exit 2), ``StudyNotFound`` (404),
+``InvalidTransition`` (409), ``TooManyStudies`` (429).
 
 Transitions: ``queued -> running`` (a scheduler took it), ``running|queued ->
 paused`` (pause), ``paused -> queued`` (resume), any non-final -> ``cancelled``,
@@ -11,40 +13,95 @@ paused`` (pause), ``paused -> queued`` (resume), any non-final -> ``cancelled``,
 
 from __future__ import annotations
 
+import datetime as dt
 from typing import Any
 
-from sqlalchemy import delete, select
+import numpy as np
+from sqlalchemy import delete, select, update
 from sqlalchemy.orm import Session
 
-from services.store.models import FINAL_STUDY_STATUSES, FINAL_TRIAL_STATUSES, Study, Trial, utcnow
+from hushtune.errors import ConflictError, FieldError, HushtuneError, NotFoundError
+from hushtune.names import N_GAINS, StudyStatus
+from services.store import queries
+from services.store.models import FINAL_STUDY_STATUSES, FINAL_TRIAL_STATUSES, Controller, Study, Trial, utcnow
 from services.studies.records import fail_trial, store_best_controller
 from services.studies.resolve import build_scenario, resolve_warm_start, scenario_key
 from services.studies.spec import StudySpec, parse_spec
 
 
-class StudyError(Exception):
+class StudyError(HushtuneError):
     """Root of the study service's errors."""
 
 
-class StudyNotFound(StudyError):
+class StudyNotFound(StudyError, NotFoundError):
     """No study with that id (HTTP 404)."""
 
 
-class InvalidTransition(StudyError):
+class InvalidTransition(StudyError, ConflictError):
     """The requested change makes no sense in the study's status (HTTP 409)."""
 
 
+class TooManyStudies(StudyError):
+    """The owner already has as many unfinished studies as allowed (HTTP 429)."""
+
+
+def check_optimizer(spec: StudySpec, warm_start: list[float] | None) -> None:
+    """Build the optimizer once, so that bad settings are refused now, not as a failed study later.
+
+    Raises:
+        FieldError: naming ``settings`` (the optimizer's own message is the reason).
+    """
+    from services.optimizers import make_optimizer
+
+    try:
+        make_optimizer(
+            spec.optimizer_spec(),
+            dim=N_GAINS,
+            bounds=spec.bounds(),
+            seed=spec.seed,
+            warm_start=None if warm_start is None else np.asarray(warm_start, dtype=float),
+        )
+    except FieldError:
+        raise
+    except (ValueError, TypeError) as exc:
+        raise FieldError("settings", str(exc)) from None
+
+
 def create_study(
-    session: Session, spec: StudySpec | dict[str, Any], *, owner_key_id: int | None = None
+    session: Session,
+    spec: StudySpec | dict[str, Any],
+    *,
+    owner_key_id: int | None = None,
+    admin: bool = False,
+    max_unfinished: int | None = None,
 ) -> Study:
     """Validate ``spec``, resolve its scenario and warm start, and insert a ``queued`` study.
 
+    Args:
+        session: the caller's write unit of work.
+        spec: the study as submitted.
+        owner_key_id: the API key the study belongs to (None: made from the CLI).
+        admin: the owner is an admin (no cap; may use any campaign).
+        max_unfinished: most queued, running or paused studies one owner may have.
+
     Raises:
-        ValueError: naming the invalid field (spec, mission, warm start).
+        FieldError: naming the invalid field (spec, mission, warm start, campaign, settings).
+        TooManyStudies: the owner is at ``max_unfinished``.
     """
     spec = parse_spec(spec)
+    if max_unfinished is not None and owner_key_id is not None and not admin:
+        active = queries.count_unfinished_studies(session, owner_key_id)
+        if active >= max_unfinished:
+            raise TooManyStudies(f"this key already has {active} unfinished studies (limit {max_unfinished})")
+    if spec.campaign_id is not None:
+        campaign = queries.get_campaign(session, spec.campaign_id)
+        if campaign is None:
+            raise FieldError("campaign_id", f"no campaign {spec.campaign_id}")
+        if owner_key_id is not None and not admin and campaign.owner_key_id != owner_key_id:
+            raise FieldError("campaign_id", f"campaign {spec.campaign_id} belongs to another API key")
     scenario = build_scenario(spec, session)
     warm = resolve_warm_start(spec, session)
+    check_optimizer(spec, warm)
     study = Study(
         name=spec.name,
         algorithm=spec.algorithm,
@@ -53,7 +110,7 @@ def create_study(
         scenario_key=scenario_key(scenario),
         seed=spec.seed,
         batch_size=spec.effective_batch_size,
-        status="queued",
+        status=StudyStatus.QUEUED,
         owner_key_id=owner_key_id,
         campaign_id=spec.campaign_id,
         max_evaluations=spec.budget.max_evaluations,
@@ -84,11 +141,11 @@ def pause_study(session: Session, study_id: int) -> Study:
     Pausing a paused study is harmless. Raises ``InvalidTransition`` for final studies.
     """
     study = get_study(session, study_id, for_update=True)
-    if study.status == "paused":
+    if study.status == StudyStatus.PAUSED:
         return study
-    if study.status not in ("queued", "running"):
+    if study.status not in (StudyStatus.QUEUED, StudyStatus.RUNNING):
         raise InvalidTransition(f"study {study_id} is {study.status}; only queued or running studies pause")
-    study.status = "paused"
+    study.status = StudyStatus.PAUSED
     return study
 
 
@@ -98,11 +155,11 @@ def resume_study(session: Session, study_id: int) -> Study:
     Resuming a queued or running study is harmless. Raises ``InvalidTransition`` for final studies.
     """
     study = get_study(session, study_id, for_update=True)
-    if study.status in ("queued", "running"):
+    if study.status in (StudyStatus.QUEUED, StudyStatus.RUNNING):
         return study
-    if study.status != "paused":
+    if study.status != StudyStatus.PAUSED:
         raise InvalidTransition(f"study {study_id} is {study.status}; only paused studies resume")
-    study.status = "queued"
+    study.status = StudyStatus.QUEUED
     return study
 
 
@@ -112,7 +169,7 @@ def cancel_study(session: Session, study_id: int) -> Study:
     Cancelling a cancelled study is harmless. Raises ``InvalidTransition`` for completed/failed ones.
     """
     study = get_study(session, study_id, for_update=True)
-    if study.status == "cancelled":
+    if study.status == StudyStatus.CANCELLED:
         return study
     if study.status in FINAL_STUDY_STATUSES:
         raise InvalidTransition(f"study {study_id} is {study.status}; it cannot be cancelled")
@@ -121,18 +178,31 @@ def cancel_study(session: Session, study_id: int) -> Study:
         select(Trial).where(Trial.study_id == study.id, Trial.status.not_in(FINAL_TRIAL_STATUSES))
     ):
         fail_trial(session, study, trial, "study cancelled", penalty)
-    study.status = "cancelled"
+    study.status = StudyStatus.CANCELLED
     study.stop_reason = "cancelled"
     study.finished_at = utcnow()
     store_best_controller(session, study)
     return study
 
 
+TRANSITIONS = {"pause": pause_study, "resume": resume_study, "cancel": cancel_study}
+"""The status changes a user may ask for, by name."""
+
+
 def delete_study(session: Session, study_id: int) -> None:
-    """Delete a study and its trials. Raises ``InvalidTransition`` while it is running."""
+    """Delete a study and its trials; controllers taken from it outlive it.
+
+    Raises:
+        StudyNotFound: no such study.
+        InvalidTransition: the study is running, or a scheduler still holds its lease.
+    """
     study = get_study(session, study_id, for_update=True)
-    if study.status == "running":
+    if study.status == StudyStatus.RUNNING:
         raise InvalidTransition(f"study {study_id} is running; pause or cancel it first")
+    now = dt.datetime.now(dt.UTC)
+    if study.lease_owner is not None and study.lease_expires_at is not None and study.lease_expires_at > now:
+        raise InvalidTransition(f"study {study_id} is held by a scheduler; retry in a few seconds")
+    session.execute(update(Controller).where(Controller.study_id == study_id).values(study_id=None))
     session.execute(delete(Trial).where(Trial.study_id == study_id))
     session.delete(study)
 
@@ -140,9 +210,7 @@ def delete_study(session: Session, study_id: int) -> None:
 def find_resumable(session: Session, spec: StudySpec) -> Study | None:
     """The newest study with exactly this spec (used by ``hushtune tune`` to resume)."""
     dumped = spec.model_dump(mode="json")
-    for study in session.scalars(
-        select(Study).where(Study.name == spec.name).order_by(Study.id.desc()).limit(20)
-    ):
+    for study in queries.find_studies_named(session, spec.name):
         if study.spec == dumped:
             return study
     return None

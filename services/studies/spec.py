@@ -30,12 +30,20 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from hushtune.names import ALGORITHMS, MAX_WAYPOINTS, N_GAINS, TERM_NAMES
+from hushtune.errors import FieldError
+from hushtune.names import (
+    ALGORITHMS,
+    MAX_ALTITUDE_M,
+    MAX_COORDINATE_M,
+    MAX_CRUISE_SPEED_M_S,
+    MAX_WAYPOINTS,
+    N_GAINS,
+    TERM_NAMES,
+)
 
 MAX_EVALUATIONS = 1_000_000
 MAX_ACTIVE_SECONDS = 30 * 86_400.0
 MAX_BATCH_SIZE = 1024
-MAX_COORDINATE_M = 10_000.0
 MAX_GAIN = 1e6
 MAX_SETTINGS_ITEMS = 64
 POPULATION_ALGORITHMS = ("ga", "pso", "gwo", "cmaes")
@@ -97,9 +105,9 @@ class WaypointSpec(_Strict):
     def _check(self) -> WaypointSpec:
         _finite(self.x, "x", -MAX_COORDINATE_M, MAX_COORDINATE_M)
         _finite(self.y, "y", -MAX_COORDINATE_M, MAX_COORDINATE_M)
-        _finite(self.z, "z", 0.0, 1000.0)
+        _finite(self.z, "z", 0.0, MAX_ALTITUDE_M)
         if self.cruise_speed_m_s is not None:
-            _finite(self.cruise_speed_m_s, "cruise_speed_m_s", 0.1, 50.0)
+            _finite(self.cruise_speed_m_s, "cruise_speed_m_s", 0.1, MAX_CRUISE_SPEED_M_S)
         return self
 
 
@@ -112,6 +120,8 @@ class TurbulenceSpec(_Strict):
     """
 
     enabled: bool = False
+    # NOTE: the values of ``hushtune.names.Seeding``, spelled as a literal so the OpenAPI schema
+    # of StudySpec stays as published (an enum would become a separate component).
     seeding: Literal["common", "per_trial"] = "common"
     settings: dict[str, float | int | bool] = Field(default_factory=dict, max_length=MAX_SETTINGS_ITEMS)
 
@@ -244,11 +254,40 @@ def _generic(err: Any, head: str) -> bool:
     return head in _TYPE_HINTS and (err["type"].endswith("_type") or err["type"] == "literal_error")
 
 
+def _field_errors(errors: list[Any]) -> list[FieldError]:
+    """One :class:`FieldError` per pydantic error, named by its dotted path, without repeats.
+
+    A union field (mission, warm_start, search_box) reports one error per alternative; its
+    "is not a string/list" type errors are dropped when a more specific one exists, else they
+    become one readable hint.
+    """
+    specific: dict[str, int] = {}
+    for err in errors:
+        head = str(err["loc"][0]) if err["loc"] else ""
+        specific[head] = specific.get(head, 0) + (not _generic(err, head))
+    out: list[FieldError] = []
+    seen: set[tuple[str, str]] = set()
+    for err in errors:
+        head = str(err["loc"][0]) if err["loc"] else ""
+        if _generic(err, head):
+            if specific[head]:
+                continue
+            field, reason = head, _TYPE_HINTS.get(head, "has the wrong type")
+        else:
+            field = ".".join(str(p) for p in err["loc"] if "[" not in str(p) and str(p) not in _UNION_MODELS)
+            reason = err["msg"].removeprefix("Value error, ")
+        if (field, reason) not in seen:
+            seen.add((field, reason))
+            out.append(FieldError(field, reason))
+    return out
+
+
 def parse_spec(data: Any) -> StudySpec:
-    """Validate ``data`` as a `StudySpec`, raising ``ValueError`` with one readable line per error.
+    """Validate ``data`` as a `StudySpec`.
 
     Raises:
-        ValueError: e.g. ``budget.max_evaluations: Input should be less than or equal to 1000000``.
+        FieldError: for the first invalid field (e.g. ``budget.max_evaluations``); its reason
+            lists the other invalid fields too, on the same line.
     """
     from pydantic import ValidationError
 
@@ -257,25 +296,9 @@ def parse_spec(data: Any) -> StudySpec:
     try:
         return StudySpec.model_validate(data)
     except ValidationError as exc:
-        errors = exc.errors()
-        # A union field (mission, warm_start) reports one error per alternative; keep the
-        # specific ones when a field also has "is not a string/list" type errors.
-        specific: dict[str, int] = {}
-        for err in errors:
-            head = str(err["loc"][0]) if err["loc"] else ""
-            specific[head] = specific.get(head, 0) + (not _generic(err, head))
-        parts: list[str] = []
-        for err in errors:
-            head = str(err["loc"][0]) if err["loc"] else ""
-            if _generic(err, head):
-                if not specific[head]:
-                    text = f"{head}: {_TYPE_HINTS.get(head, 'has the wrong type')}"
-                    if text not in parts:
-                        parts.append(text)
-                continue
-            loc = ".".join(str(p) for p in err["loc"] if "[" not in str(p) and str(p) not in _UNION_MODELS)
-            msg = err["msg"].removeprefix("Value error, ")
-            text = f"{loc}: {msg}" if loc else msg
-            if text not in parts:
-                parts.append(text)
-        raise ValueError("; ".join(parts)) from None
+        found = _field_errors(list(exc.errors()))
+        if not found:
+            raise FieldError("", str(exc).splitlines()[0]) from None
+        first, rest = found[0], found[1:]
+        reason = "; ".join([first.reason, *(str(e) for e in rest)])
+        raise FieldError(first.field, reason) from None

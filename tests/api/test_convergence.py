@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from api.convergence import Step, best_so_far, downsample_steps
+from services.studies.convergence import Step, best_so_far, downsample_steps
 
 
 def test_best_so_far_matches_running_minimum() -> None:

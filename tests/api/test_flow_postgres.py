@@ -10,7 +10,7 @@ import pytest
 
 from api.app import create_app
 from api.runner import EvaluationRunner
-from api.service.apikeys import create_key, revoke_key
+from services.keys import create_key, revoke_key
 from api.settings import ApiSettings
 from services.executors.local import LocalExecutor
 from services.store.db import Store, make_engine

@@ -6,7 +6,7 @@ import hashlib
 
 import pytest
 
-from api import keys
+from services import keys
 
 
 def test_generated_keys_are_unique_parseable_and_hashed_not_stored() -> None:

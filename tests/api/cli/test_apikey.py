@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from api import keys as keylib
+from services import keys as keylib
 from services.cli import main
 
 

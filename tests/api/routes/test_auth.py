@@ -8,7 +8,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from api.app import create_app
-from api.service.apikeys import revoke_key
+from services.keys import revoke_key
 from tests.api.conftest import MINIMAL_SPEC, Keys
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from fastapi.testclient import TestClient
 
-from api.gains import GAIN_NAMES
+from hushtune.names import GAIN_NAMES
 from tests.api.conftest import Keys
 
 API = "/api/v1"

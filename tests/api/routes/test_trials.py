@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from fastapi.testclient import TestClient
 
-from api.gains import GAIN_NAMES
+from hushtune.names import GAIN_NAMES
 from tests.api.conftest import MINIMAL_SPEC, Keys
 from tests.api.helpers import GAINS, add_trials
 

@@ -19,26 +19,26 @@ from collections.abc import AsyncIterator
 from typing import Any
 
 from fastapi import Request
-from sqlalchemy import select
 from starlette.concurrency import run_in_threadpool
 
 from api import sse
-from api.service.views import progress
+from api.present.studies import progress
+from hushtune.names import FINAL_STUDY_STATUSES
+from services.store import queries
 from services.store.db import Store, StoreError
-from services.store.models import FINAL_STUDY_STATUSES, Study, Trial
 
 KEEPALIVE_S = 15.0
 
 
 def _snapshot(store: Store, study_id: int) -> tuple[dict[str, Any], dict[str, Any] | None] | None:
     with store.transaction() as session:
-        study = session.get(Study, study_id)
+        study = queries.get_study(session, study_id)
         if study is None:
             return None
         p = progress(study)
         best = None
         if study.best_trial_id is not None:
-            number = session.scalar(select(Trial.number).where(Trial.id == study.best_trial_id))
+            number = queries.trial_number(session, study.best_trial_id)
             best = {"trial_id": study.best_trial_id, "trial_number": number, "cost": study.best_cost}
     snap = {
         "status": study.status,

@@ -7,7 +7,7 @@ import math
 import numpy as np
 from sqlalchemy import update
 
-from api.service.convergence import convergence
+from services.studies.convergence import convergence
 from services.store.db import Store
 from services.store.models import Study, Trial
 from services.studies.service import create_study
@@ -49,9 +49,10 @@ def test_cache_follows_out_of_order_completion(store: Store) -> None:
     def check() -> None:
         cur = [c if st != "pending" else None for c, st in zip(costs, statuses, strict=True)]
         for x in ("evaluations", "wall_time"):
-            got = convergence(store, sid, x, 5000)
+            with store.transaction() as s:
+                got = convergence(s, sid, x, 5000)
             want = _brute([c if c is not None else math.inf for c in cur], statuses, elapsed, x)
-            pts = [(p.x, p.best_cost) for p in got.points]
+            pts = [(p.x, p.best_cost) for p in got.steps]
             assert pts[: len(want)] == want, x
             assert got.improvements == len(want)
 
