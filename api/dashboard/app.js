@@ -255,14 +255,20 @@ async function drawBest() {
     if (ticket !== state.drawn.best || id !== state.study) return;
     body.replaceChildren();
     const terms = b.terms.filter((t) => t.term !== "total");
+    // The stored baseline (the study's warm start flown once); null until the scheduler evaluated it.
+    const evaluated = b.baseline_status === "evaluated";
     const base = b.baseline === "warm_start" ? "warm start" : b.baseline;
+    const traces = [];
+    if (evaluated) {
+      traces.push({ type: "bar", orientation: "h", name: `baseline (${base})`, y: terms.map((t) => t.term), x: terms.map((t) => t.baseline),
+        marker: { color: "#9aa5b8" }, hovertemplate: "%{y}: %{x:.2f}<extra>baseline</extra>" });
+    }
     // Horizontal bars keep the term names readable; the first term stays on top.
-    Plotly.react("plot-decomposition", [
-      { type: "bar", orientation: "h", name: `baseline (${base})`, y: terms.map((t) => t.term), x: terms.map((t) => t.baseline),
-        marker: { color: "#9aa5b8" }, hovertemplate: "%{y}: %{x:.2f}<extra>baseline</extra>" },
-      { type: "bar", orientation: "h", name: `best (trial ${b.trial_number})`, y: terms.map((t) => t.term), x: terms.map((t) => t.best),
-        marker: { color: "#1f5fbf" }, hovertemplate: "%{y}: %{x:.2f}<extra>best</extra>" },
-    ], layout(`Cost decomposition · best ${fmt(b.cost)} vs ${base} ${fmt(b.baseline_cost)}`, "cost term (lower is better)", "", {
+    traces.push({ type: "bar", orientation: "h", name: `best (trial ${b.trial_number})`, y: terms.map((t) => t.term), x: terms.map((t) => t.best),
+      marker: { color: "#1f5fbf" }, hovertemplate: "%{y}: %{x:.2f}<extra>best</extra>" });
+    const title = evaluated ? `Cost decomposition · best ${fmt(b.cost)} vs ${base} ${fmt(b.baseline_cost)}`
+      : `Cost decomposition · best ${fmt(b.cost)} (${b.baseline_note})`;
+    Plotly.react("plot-decomposition", traces, layout(title, "cost term (lower is better)", "", {
       barmode: "group", yaxis: { autorange: "reversed", automargin: true },
     }), PLOT_CONFIG);
     const section = (label) => { const th = text("th", label); th.colSpan = 4; return row([th], "section"); };
@@ -276,7 +282,7 @@ async function drawBest() {
       const f = COUNT_TERM.test(t.term) ? fmtCount : fmt;
       body.append(row([t.term, text("td", f(t.best), "num"), text("td", f(t.baseline), "num"), changeCell(t, false)]));
     }
-    $("#best-baseline").textContent = `baseline (${base})`;
+    $("#best-baseline").textContent = evaluated ? `baseline (${base})` : `baseline (${b.baseline_note})`;
   } catch (err) {
     if (ticket !== state.drawn.best) return;
     Plotly.purge("plot-decomposition");

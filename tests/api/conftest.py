@@ -15,8 +15,8 @@ import pytest
 from fastapi.testclient import TestClient
 
 from api.app import create_app
-from services.keys import create_key
 from api.settings import ApiSettings
+from services.keys import create_key
 from services.store.db import Store, make_engine
 from services.store.migrate import upgrade
 

@@ -119,3 +119,35 @@ def live_api(app: Any, runner: Any) -> Iterator[str]:
         runner._executor.close()
         server.should_exit = True
         thread.join(timeout=20)
+
+
+def store_baseline(store: Store, study_id: int, *, seed: int | None = None, error: str | None = None) -> dict:
+    """Write ``studies.baseline`` the way the scheduler does when a study first runs.
+
+    The warm start (the manual gains when the study has none) flown with the real simulator
+    (``sim.engine.evaluate``) on the study's own scenario, with ``seed`` (default: the study seed,
+    i.e. trial 0's seed under common seeding); with ``error``, the failed form instead.
+    Returns the stored value.
+    """
+    import numpy as np
+
+    from sim.engine import evaluate
+    from sim.gains import named_gains
+    from sim.params import Scenario
+
+    with store.transaction() as s:
+        study = s.get(Study, study_id)
+        assert study is not None
+        scenario, warm, study_seed = study.scenario, study.warm_start_gains, study.seed
+    source = "warm_start" if warm is not None else "manual"
+    gains = [float(g) for g in (warm if warm is not None else named_gains("manual"))]
+    seed = int(study_seed if seed is None else seed)
+    value: dict[str, Any] = {"source": source, "gains": gains, "seed": seed}
+    if error is None:
+        ev = evaluate(np.asarray([gains]), Scenario.from_dict(scenario), np.asarray([seed]))[0]
+        value["evaluation"] = ev.to_dict()
+    else:
+        value["error"] = error
+    with store.transaction(write=True) as s:
+        s.execute(update(Study).where(Study.id == study_id).values(baseline=value))
+    return value

@@ -7,9 +7,9 @@ import math
 import numpy as np
 from sqlalchemy import update
 
-from services.studies.convergence import convergence
 from services.store.db import Store
 from services.store.models import Study, Trial
+from services.studies.convergence import convergence
 from services.studies.service import create_study
 from tests.api.helpers import add_trials
 

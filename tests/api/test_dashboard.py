@@ -18,7 +18,7 @@ from api.app import create_app
 from api.runner import EvaluationRunner
 from services.executors.local import LocalExecutor
 from tests.api.conftest import MINIMAL_SPEC, Keys
-from tests.api.helpers import add_trials, live_api
+from tests.api.helpers import add_trials, live_api, store_baseline
 
 HERE = Path(__file__).resolve().parent
 APP_JS = HERE.parents[1] / "api" / "dashboard" / "app.js"
@@ -34,6 +34,7 @@ def test_dashboard_views_draw_against_the_live_api(settings, store, keys: Keys) 
         h = keys.owner
         sid = httpx.post(f"{base}/api/v1/studies", json=MINIMAL_SPEC, headers=h).json()["id"]
         add_trials(store, sid, [300.0, 250.0, 260.0, 200.0], status="completed")
+        store_baseline(store, sid)
         cid = httpx.get(f"{base}/api/v1/controllers", headers=h).json()["data"][0]["id"]
         proc = subprocess.run(
             [

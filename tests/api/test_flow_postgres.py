@@ -10,9 +10,9 @@ import pytest
 
 from api.app import create_app
 from api.runner import EvaluationRunner
-from services.keys import create_key, revoke_key
 from api.settings import ApiSettings
 from services.executors.local import LocalExecutor
+from services.keys import create_key, revoke_key
 from services.store.db import Store, make_engine
 from services.store.migrate import upgrade
 from tests.api.flow import run_flow

@@ -6,7 +6,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from tests.api.conftest import MINIMAL_SPEC, Keys
-from tests.api.helpers import add_trials, set_status
+from tests.api.helpers import add_trials, set_status, store_baseline
 
 API = "/api/v1"
 
@@ -228,8 +228,7 @@ def test_unfinished_studies_per_key_are_capped(settings, store, keys: Keys) -> N
         assert c.post(f"{API}/studies", json=MINIMAL_SPEC, headers=keys.owner).status_code == 201
 
 
-@pytest.mark.slow
-def test_best_against_manual_baseline_when_no_warm_start(client: TestClient, keys: Keys) -> None:
+def test_best_against_the_stored_manual_baseline_when_no_warm_start(client: TestClient, keys: Keys) -> None:
     import numpy as np
 
     from sim.engine import evaluate
@@ -237,12 +236,40 @@ def test_best_against_manual_baseline_when_no_warm_start(client: TestClient, key
     from sim.params import Scenario
 
     sid = _create(client, keys.owner, warm_start=None)["id"]
-    add_trials(client.app.state.store, sid, [300.0, 150.0, 200.0], status="completed")
+    store = client.app.state.store
+    add_trials(store, sid, [300.0, 150.0, 200.0], status="completed")
+    store_baseline(store, sid, seed=4)
     b = client.get(f"{API}/studies/{sid}/best", headers=keys.reader).json()
     assert b["baseline"] == "manual" and b["trial_number"] == 1 and b["cost"] == 150.0
-    direct = evaluate(np.asarray([named_gains("manual")]), Scenario.default(), np.asarray([0]))[0]
-    assert b["baseline_cost"] == pytest.approx(direct.cost, rel=1e-12)
+    assert b["baseline_status"] == "evaluated" and b["baseline_note"] is None and b["baseline_seed"] == 4
+    direct = evaluate(np.asarray([named_gains("manual")]), Scenario.default(), np.asarray([4]))[0]
+    assert b["baseline_cost"] == direct.cost
+    assert list(b["baseline_gains"].values()) == [float(g) for g in named_gains("manual")]
     total = next(t for t in b["terms"] if t["term"] == "total")
     assert total["change_pct"] == pytest.approx(100 * (150.0 - direct.cost) / direct.cost)
     power = next(t for t in b["terms"] if t["term"] == "power")
-    assert power["baseline"] == pytest.approx(direct.terms["power"])
+    assert power["baseline"] == direct.terms["power"]
+    time_ = next(t for t in b["metrics"] if t["term"] == "mission_time_s")
+    assert time_["baseline"] == direct.metrics["mission_time_s"]
+
+
+def test_best_says_so_while_the_baseline_is_not_evaluated(client: TestClient, keys: Keys) -> None:
+    sid = _create(client, keys.owner)["id"]
+    add_trials(client.app.state.store, sid, [300.0, 150.0], status="running")
+    b = client.get(f"{API}/studies/{sid}/best", headers=keys.reader).json()
+    assert b["cost"] == 150.0 and b["baseline_status"] == "not_evaluated"
+    assert b["baseline_note"] == "baseline not evaluated yet"
+    assert b["baseline"] is None and b["baseline_gains"] is None and b["baseline_cost"] is None
+    assert all(t["baseline"] is None and t["change_pct"] is None for t in b["terms"] + b["metrics"])
+    assert next(t for t in b["terms"] if t["term"] == "total")["best"] == 150.0
+
+
+def test_best_reports_a_failed_baseline(client: TestClient, keys: Keys) -> None:
+    sid = _create(client, keys.owner)["id"]
+    store = client.app.state.store
+    add_trials(store, sid, [300.0], status="running")
+    store_baseline(store, sid, error="worker lost twice")
+    b = client.get(f"{API}/studies/{sid}/best", headers=keys.reader).json()
+    assert b["baseline_status"] == "failed" and b["baseline"] == "warm_start" and b["baseline_seed"] == 0
+    assert b["baseline_cost"] is None and "worker lost twice" in b["baseline_note"]
+    assert b["baseline_gains"]["kp_att"] == 20.0
