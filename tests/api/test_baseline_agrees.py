@@ -42,14 +42,21 @@ def _api_baseline(best: dict) -> dict:
     }
 
 
+BASELINE_KEYS = ("baseline", "baseline_seed", "baseline_status", "baseline_note", "baseline_cost")
+
+
 def _cli_baseline(data: dict) -> dict:
-    return {k: data[k] for k in ("baseline", "baseline_seed", "baseline_status", "baseline_note", "baseline_cost",
-                                 "baseline_terms")}  # fmt: skip
+    return {k: data[k] for k in (*BASELINE_KEYS, "baseline_terms")}
 
 
 @pytest.mark.parametrize("stored", [True, False])
 def test_cli_and_api_print_the_same_best_and_baseline(
-    client: TestClient, store: Store, keys: Keys, db_url: str, capsys: pytest.CaptureFixture[str], stored: bool
+    client: TestClient,
+    store: Store,
+    keys: Keys,
+    db_url: str,
+    capsys: pytest.CaptureFixture[str],
+    stored: bool,
 ) -> None:
     sid = client.post(f"{API}/studies", json=MINIMAL_SPEC, headers=keys.owner).json()["id"]
     add_trials(store, sid, [300.0, 150.0, 200.0], status="completed")
@@ -72,7 +79,8 @@ def test_cli_and_api_print_the_same_best_and_baseline(
         from sim.gains import named_gains
         from sim.params import Scenario
 
-        direct = sim.engine.evaluate(np.asarray([named_gains("manual")]), Scenario.default(), np.asarray([2]))[0]
+        manual = np.asarray([named_gains("manual")])
+        direct = sim.engine.evaluate(manual, Scenario.default(), np.asarray([2]))[0]
         assert best["baseline_cost"] == direct.cost and best["baseline"] == "warm_start"
 
 
@@ -134,7 +142,8 @@ def test_per_trial_seeding_baseline_is_equal_and_constant_from_first_trial_to_en
     for _, api_view, cli_view in seen:
         assert api_view == cli_view == end
     # The baseline is the warm start flown with trial 0's seed (not the best trial's).
-    trials = client.get(f"{API}/studies/{sid}/trials?fields=number,seed&limit=100", headers=keys.reader).json()
+    url = f"{API}/studies/{sid}/trials?fields=number,seed&limit=100"
+    trials = client.get(url, headers=keys.reader).json()
     seeds = {t["number"]: t["seed"] for t in trials["data"]}
     assert len(set(seeds.values())) > 1 and end["baseline_seed"] == seeds[0]
     import sim.engine

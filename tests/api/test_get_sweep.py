@@ -44,11 +44,8 @@ def populate(client: TestClient, keys: Keys) -> dict[str, int | str]:
     store_baseline(store, sid)
     running = client.post(f"{API}/studies", json={**MINIMAL_SPEC, "name": "r"}, headers=h).json()["id"]
     add_trials(store, running, [5.0, None, None], status="running")
-    camp = client.post(
-        f"{API}/campaigns",
-        json={"name": "c", "studies": [{"name": "a", "algorithm": "random", "budget": {"max_evaluations": 2}}]},
-        headers=h,
-    ).json()["id"]
+    one = {"name": "a", "algorithm": "random", "budget": {"max_evaluations": 2}}
+    camp = client.post(f"{API}/campaigns", json={"name": "c", "studies": [one]}, headers=h).json()["id"]
     names = ("kp_pos", "ki_pos", "kd_pos", "kp_alt", "ki_alt", "kd_alt", "kp_att", "ki_att", "kd_att")
     names += ("kp_hsp", "ki_hsp", "kd_hsp", "kp_vsp", "ki_vsp", "kd_vsp")
     ctrl = client.post(
