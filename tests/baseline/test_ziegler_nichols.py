@@ -10,6 +10,9 @@ import numpy as np
 import pytest
 
 from services.baseline.ziegler_nichols import analyse_oscillation, probe
+from services.catalog import ensure_ziegler_nichols, save_ziegler_nichols
+from services.store import Store, queries
+from services.studies.service import create_study
 
 T = np.arange(0.0, 20.0, 0.008)
 
@@ -41,11 +44,27 @@ def _manual_cost() -> float:
 
 
 @pytest.mark.slow
-def test_cli_runs_the_procedure_and_applies_the_rule(capsys: pytest.CaptureFixture[str]) -> None:
+def test_computed_once_outside_writes_saved_by_the_cli_and_used_by_studies(
+    sqlite_store: Store, sqlite_url: str, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import services.baseline.ziegler_nichols as zn
     from services.cli import main
     from sim.gains import named_gains
 
-    assert main(["baseline", "ziegler-nichols", "--json"]) == 0
+    # A "ziegler-nichols" warm start with nothing stored: computed once, with no write lock held.
+    real = zn.ziegler_nichols
+    held: list[bool] = []
+
+    def watched(*args, **kwargs):  # type: ignore[no-untyped-def]
+        held.append(sqlite_store._write_lock._is_owned())  # type: ignore[union-attr]
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(zn, "ziegler_nichols", watched)
+    first = ensure_ziegler_nichols(sqlite_store)
+    assert ensure_ziegler_nichols(sqlite_store) == first and held == [False]
+    monkeypatch.setattr(zn, "ziegler_nichols", real)
+
+    assert main(["baseline", "ziegler-nichols", "--json", "--save", "--db", sqlite_url]) == 0
     out = json.loads(capsys.readouterr().out)
     assert list(out["loops"]) == ["att", "vsp", "hsp", "alt", "pos"]   # inner to outer
     for r in out["loops"].values():
@@ -55,6 +74,11 @@ def test_cli_runs_the_procedure_and_applies_the_rule(capsys: pytest.CaptureFixtu
         assert r["amplitude_ratio"] >= 0.95   # K_u is on the sustained side
     assert np.isfinite(out["cost"]["ziegler_nichols"]) and np.isfinite(out["cost"]["manual"])
     assert out["cost"]["manual"] == pytest.approx(float(_manual_cost()))
+    # Deterministic: the saved gains are the ones computed on demand, in the same single row.
+    assert out["gain_vector"] == first
+    with sqlite_store.transaction() as s:
+        rows, n = queries.list_controllers(s, source="ziegler-nichols")
+    assert n == 1 and rows[0].id == out["controller"]["id"] and rows[0].gains == first
     # K_u is the stability boundary of that loop: 10 % below it the oscillation decays
     # (vsp was tested with the tuned att loop and every other loop at the manual gains)
     g = named_gains("manual")
@@ -62,3 +86,35 @@ def test_cli_runs_the_procedure_and_applies_the_rule(capsys: pytest.CaptureFixtu
     vsp = out["loops"]["vsp"]
     assert probe(g, "vsp", vsp["K_u"]).sustained
     assert not probe(g, "vsp", 0.9 * vsp["K_u"]).sustained
+
+
+def test_a_ziegler_nichols_warm_start_uses_the_stored_controller(
+    sqlite_store: Store, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import services.baseline.ziegler_nichols as zn
+
+    def refuse(*args, **kwargs):  # type: ignore[no-untyped-def]
+        raise AssertionError("the procedure ran although its gains are stored")
+
+    monkeypatch.setattr(zn, "ziegler_nichols", refuse)
+    stored = [0.5 + 0.01 * i for i in range(15)]
+    with sqlite_store.transaction(write=True) as s:
+        save_ziegler_nichols(s, stored)
+    assert ensure_ziegler_nichols(sqlite_store) == stored
+    spec = {"name": "zn", "algorithm": "random", "warm_start": "ziegler-nichols"}
+    spec["budget"] = {"max_evaluations": 2}
+    with sqlite_store.transaction(write=True) as s:
+        study = create_study(s, spec)
+        assert study.warm_start_gains == stored
+        # Saving new gains later never changes a stored study's warm start.
+        save_ziegler_nichols(s, [1.0] * 15)
+    with sqlite_store.transaction() as s:
+        assert queries.get_study(s, study.id).warm_start_gains == stored
+        assert queries.ziegler_nichols_controller(s).gains == [1.0] * 15
+
+
+def test_save_refuses_variants_of_the_procedure(sqlite_url: str, capsys: pytest.CaptureFixture[str]) -> None:
+    from services.cli import main
+
+    assert main(["baseline", "ziegler-nichols", "--save", "--hold", "manual", "--db", sqlite_url]) == 2
+    assert "--save" in capsys.readouterr().err

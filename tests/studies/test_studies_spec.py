@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from hushtune.errors import FieldError
 from services.studies.spec import MAX_BATCH_SIZE, MAX_EVALUATIONS, MAX_WAYPOINTS, parse_spec
 
 MINIMAL = {
@@ -52,11 +53,52 @@ def test_minimal_spec_gets_defaults() -> None:
     ],
 )
 def test_bad_specs_name_the_field(change: dict, field: str) -> None:
-    with pytest.raises(ValueError) as info:
+    with pytest.raises(FieldError) as info:
         parse_spec({**MINIMAL, **change})
-    message = str(info.value)
-    assert message.startswith(field) or f"; {field}" in message, message
-    assert "\n" not in message
+    assert info.value.field.startswith(field), info.value.field
+    assert info.value.reason and str(info.value).startswith(info.value.field)
+    assert "\n" not in str(info.value)
+    assert isinstance(info.value, ValueError)  # callers guarding against bad values still work
+
+
+def test_every_bad_field_is_reported_on_one_line() -> None:
+    with pytest.raises(FieldError) as info:
+        parse_spec({**MINIMAL, "algorithm": "adam", "budget": {"max_evaluations": 0}})
+    assert info.value.field == "algorithm"
+    assert "budget.max_evaluations:" in info.value.reason and "\n" not in str(info.value)
+
+
+def test_resolution_errors_carry_the_request_field_path() -> None:
+    from services.studies.resolve import build_scenario, resolve_warm_start, sim_mission
+
+    with pytest.raises(FieldError) as info:
+        build_scenario(parse_spec({**MINIMAL, "mission": "atlantis"}))
+    assert info.value.field == "mission" and "atlantis" in info.value.reason
+    with pytest.raises(FieldError) as info:
+        build_scenario(parse_spec({**MINIMAL, "turbulence": {"enabled": True, "settings": {"gusts": 3}}}))
+    assert info.value.field == "turbulence.settings"
+    with pytest.raises(FieldError) as info:
+        build_scenario(parse_spec({**MINIMAL, "turbulence": {"settings": {"enabled": True}}}))
+    assert info.value.field == "turbulence.settings.enabled"
+    # The simulator's own mission check raises a plain ValueError; it arrives named by the caller's field.
+    with pytest.raises(FieldError) as info:
+        sim_mission([{"x": 0, "y": 0, "z": 5, "speed": 3}], name="m", field="waypoints")
+    assert info.value.field == "waypoints" and "speed" in info.value.reason
+    with pytest.raises(FieldError) as info:
+        resolve_warm_start(parse_spec({**MINIMAL, "warm_start": "ziegler-nichols"}))
+    assert info.value.field == "warm_start"
+    assert "hushtune baseline ziegler-nichols --save" in info.value.reason
+    with pytest.raises(FieldError) as info:
+        resolve_warm_start(parse_spec({**MINIMAL, "warm_start": {"controller": 3}}))
+    assert info.value.field == "warm_start.controller"
+
+
+def test_study_service_errors_belong_to_the_family() -> None:
+    from hushtune.errors import ConflictError, HushtuneError, NotFoundError
+    from services.studies.service import InvalidTransition, StudyNotFound, TooManyStudies
+
+    assert issubclass(StudyNotFound, NotFoundError) and issubclass(InvalidTransition, ConflictError)
+    assert issubclass(TooManyStudies, HushtuneError)
 
 
 def test_population_sets_the_batch() -> None:

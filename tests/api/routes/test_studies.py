@@ -273,3 +273,25 @@ def test_best_reports_a_failed_baseline(client: TestClient, keys: Keys) -> None:
     assert b["baseline_status"] == "failed" and b["baseline"] == "warm_start" and b["baseline_seed"] == 0
     assert b["baseline_cost"] is None and "worker lost twice" in b["baseline_note"]
     assert b["baseline_gains"]["kp_att"] == 20.0
+
+
+def test_ziegler_nichols_warm_start_uses_the_stored_controller(
+    client: TestClient, keys: Keys, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import services.baseline.ziegler_nichols as zn
+    from services.catalog import save_ziegler_nichols
+    from services.store import queries
+
+    def refuse(*args, **kwargs):  # type: ignore[no-untyped-def]
+        raise AssertionError("POST /studies ran the Ziegler-Nichols procedure although it is stored")
+
+    monkeypatch.setattr(zn, "ziegler_nichols", refuse)
+    store = client.app.state.store
+    gains = [0.6 + 0.01 * i for i in range(15)]
+    with store.transaction(write=True) as s:
+        save_ziegler_nichols(s, gains)
+    sid = _create(client, keys.owner, warm_start="ziegler-nichols")["id"]
+    with store.transaction() as s:
+        assert queries.get_study(s, sid).warm_start_gains == gains
+    listed = client.get(f"{API}/controllers?source=ziegler-nichols", headers=keys.reader).json()
+    assert [c["name"] for c in listed["data"]] == ["ziegler-nichols"]
