@@ -55,19 +55,21 @@ def seed(store: Store) -> None:
     from sim.gains import named_gains
     from sim.missions import MISSION_NAMES, load_mission
 
-    for name in MISSION_NAMES:
-        mission = load_mission(name)
-        _insert_if_missing(
-            store,
-            name,
-            queries.mission_named,
-            lambda m=mission: Mission(
+    def packaged(name: str) -> Callable[[], Mission]:
+        def make() -> Mission:
+            m = load_mission(name)
+            waypoints = m.to_dict()["waypoints"]
+            return Mission(
                 name=m.name,
                 description=MISSION_DESCRIPTIONS.get(m.name, ""),
-                waypoints=m.to_dict()["waypoints"],
+                waypoints=waypoints,
                 builtin=True,
-            ),
-        )
+            )
+
+        return make
+
+    for name in MISSION_NAMES:
+        _insert_if_missing(store, name, queries.mission_named, packaged(name))
     _insert_if_missing(
         store,
         MANUAL_CONTROLLER,

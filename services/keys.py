@@ -19,6 +19,7 @@ import threading
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any
 
 from hushtune.errors import FieldError, NotFoundError
 from services.store import queries
@@ -99,7 +100,7 @@ def authenticate(store: Store, token: str) -> KeyIdentity | None:
     (see :func:`touch`).
     """
     prefix = parse_prefix(token)
-    rows = []
+    rows: list[Any] = []
     if prefix is not None:
         with store.transaction() as session:
             rows = queries.keys_with_prefix(session, prefix)

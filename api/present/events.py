@@ -62,6 +62,7 @@ async def study_stream(
     seq = 0
     yield sse.comment("hushtune study events")
     while True:
+        snap: tuple[dict[str, Any], dict[str, Any] | None] | str | None
         try:
             snap = await run_in_threadpool(_snapshot, store, study_id)
         except StoreError:
@@ -71,7 +72,7 @@ async def study_stream(
             seq += 1
             yield sse.event("end", {"status": "deleted"}, event_id=seq)
             return
-        if snap == "unavailable":
+        if isinstance(snap, str):
             yield sse.comment("database unavailable")
         else:
             state, best = snap

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from sqlalchemy import ColumnElement, Row, func, literal_column, select, text
+from sqlalchemy import ColumnElement, func, literal_column, select, text
 from sqlalchemy.orm import Session
 
 from hushtune.names import (
@@ -40,6 +40,8 @@ ZIEGLER_NICHOLS_CONTROLLER = "ziegler-nichols"
 
 TrialSort = Literal["number", "-number", "cost", "-cost"]
 ConvergenceX = Literal["evaluations", "wall_time"]
+ResultRow = Any
+"""A SQLAlchemy ``Row`` of selected columns, read by attribute (``row.id``, ``row.status``)."""
 Improvement = tuple[int, float, float | None]
 """A trial that improved the best so far: ``(number, cost, elapsed_s)``."""
 
@@ -87,7 +89,7 @@ def list_studies(
     owner_key_id: int | None = None,
     limit: int = 50,
     offset: int = 0,
-) -> tuple[list[Row[Any]], int]:
+) -> tuple[list[ResultRow], int]:
     """Studies matching the filters, newest first (``STUDY_LISTING_COLUMNS``), and their total."""
     where: list[ColumnElement[bool]] = []
     if status is not None:
@@ -224,7 +226,7 @@ def list_trials(
     status: str | None = None,
     limit: int = 100,
     offset: int = 0,
-) -> list[Row[Any]]:
+) -> list[ResultRow]:
     """A page of a study's trials holding only the columns ``fields`` need.
 
     Args:
@@ -251,7 +253,7 @@ def list_trials(
 # --- convergence --------------------------------------------------------------------------------
 
 
-def convergence_head(session: Session, study_id: int) -> Row[Any] | None:
+def convergence_head(session: Session, study_id: int) -> ResultRow | None:
     """The study columns a convergence curve needs: id, created_at, counters, active seconds."""
     return session.execute(
         select(Study.id, Study.created_at, Study.n_complete, Study.n_failed, Study.active_seconds).where(
@@ -400,7 +402,7 @@ def list_campaigns(session: Session, *, limit: int = 50, offset: int = 0) -> tup
     return list(rows), int(count)
 
 
-def campaign_statuses(session: Session, campaign_id: int) -> list[Row[Any]]:
+def campaign_statuses(session: Session, campaign_id: int) -> list[ResultRow]:
     """``(id, status)`` of a campaign's studies, in creation order."""
     stmt = select(Study.id, Study.status).where(Study.campaign_id == campaign_id).order_by(Study.id)
     return list(session.execute(stmt).all())
@@ -414,7 +416,7 @@ def campaign_studies(session: Session, campaign_id: int) -> list[Study]:
 # --- API keys -----------------------------------------------------------------------------------
 
 
-def keys_with_prefix(session: Session, prefix: str) -> list[Row[Any]]:
+def keys_with_prefix(session: Session, prefix: str) -> list[ResultRow]:
     """``(id, name, key_hash, scopes, revoked_at)`` of the keys with this public prefix."""
     stmt = select(ApiKey.id, ApiKey.name, ApiKey.key_hash, ApiKey.scopes, ApiKey.revoked_at).where(
         ApiKey.prefix == prefix
@@ -476,7 +478,7 @@ def service_counts(session: Session) -> ServiceCounts:
         )
     ).all()
     rate = sum((r.n_complete + r.n_failed) / r.active_seconds for r in running if (r.active_seconds or 0) > 0)
-    queued = 0
+    queued: int | None = 0
     if running:
         queued = session.scalar(
             select(func.count())

@@ -137,9 +137,9 @@ def transition(session: Session, campaign_id: int, action: str) -> int:
     """
     fn = studies.TRANSITIONS[action]
     applied = 0
-    for sid, _ in queries.campaign_statuses(session, campaign_id):
+    for row in queries.campaign_statuses(session, campaign_id):
         try:
-            fn(session, sid)
+            fn(session, row.id)
             applied += 1
         except studies.InvalidTransition:
             continue
