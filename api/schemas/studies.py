@@ -8,9 +8,10 @@ from typing import Any, Literal
 from pydantic import Field
 
 from api.schemas.common import Page, PublicModel
+from hushtune import names
 
-StudyStatus = Literal["queued", "running", "paused", "completed", "failed", "cancelled"]
-"""``hushtune.names.StudyStatus`` as a literal, so the OpenAPI schema lists the values."""
+StudyStatus = Literal[tuple(names.StudyStatus)]  # type: ignore[valid-type]
+"""``hushtune.names.StudyStatus`` as a literal, so the OpenAPI schema lists the values inline."""
 
 
 class StudyLinks(PublicModel):

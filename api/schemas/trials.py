@@ -8,8 +8,10 @@ from typing import Literal
 from pydantic import Field
 
 from api.schemas.common import Page, PublicModel
+from hushtune import names
 
-TrialStatus = Literal["pending", "running", "complete", "failed"]
+TrialStatus = Literal[tuple(names.TrialStatus)]  # type: ignore[valid-type]
+"""``hushtune.names.TrialStatus`` as a literal, so the OpenAPI schema lists the values inline."""
 
 
 class TrialTimings(PublicModel):

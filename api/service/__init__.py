@@ -1,5 +1,6 @@
-"""Service functions behind the handlers: each opens its own unit of work on the `Store`.
+"""Only the controller-evaluation service remains here, pending the jobs branch (issue 11).
 
-Handlers stay thin (authenticate, call one function here, return its schema); the functions raise
-`api.errors.ApiError` subclasses for expected failures (404, 409, 422).
+Everything else moved: reads to `services.store.queries`, rules and writes to `services/`, and the
+translation of results into schemas to `api.present`. `api/service/evaluations.py` goes when
+controller evaluations, traces and noise maps become work items of the scheduler.
 """

@@ -179,7 +179,7 @@ def cancel_study(session: Session, study_id: int) -> Study:
     ):
         fail_trial(session, study, trial, "study cancelled", penalty)
     study.status = StudyStatus.CANCELLED
-    study.stop_reason = "cancelled"
+    study.stop_reason = StudyStatus.CANCELLED
     study.finished_at = utcnow()
     store_best_controller(session, study)
     return study
