@@ -54,6 +54,7 @@ def create_study(
             owner_key_id=principal.key_id,
             admin=principal.is_admin,
             max_unfinished=settings.api_max_concurrent_studies_per_key,
+            check_settings=True,
         )
     response.headers["Location"] = f"/api/v1/studies/{study.id}"
     return StudyCreated(**study_public(study).model_dump())

@@ -173,7 +173,7 @@ def handle(args: argparse.Namespace) -> int:
             study = find_resumable(s, spec)
             resumed = study is not None
             if study is None:
-                study = create_study(s, spec)
+                study = create_study(s, spec, check_settings=True)
             elif study.status == StudyStatus.PAUSED:
                 resume_study(s, study.id)
             study_id, status = study.id, study.status

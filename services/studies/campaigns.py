@@ -108,7 +108,7 @@ def create_campaign(
     for i, (_, study_spec) in enumerate(items):
         study_spec = study_spec.model_copy(update={"campaign_id": campaign.id})
         try:
-            studies.create_study(session, study_spec, owner_key_id=owner_key_id)
+            studies.create_study(session, study_spec, owner_key_id=owner_key_id, check_settings=True)
         except FieldError as exc:
             raise exc.within(f"studies.{i}") if explicit else exc from None
     session.flush()

@@ -74,6 +74,7 @@ def create_study(
     owner_key_id: int | None = None,
     admin: bool = False,
     max_unfinished: int | None = None,
+    check_settings: bool = False,
 ) -> Study:
     """Validate ``spec``, resolve its scenario and warm start, and insert a ``queued`` study.
 
@@ -83,6 +84,9 @@ def create_study(
         owner_key_id: the API key the study belongs to (None: made from the CLI).
         admin: the owner is an admin (no cap; may use any campaign).
         max_unfinished: most queued, running or paused studies one owner may have.
+        check_settings: build the optimizer once (:func:`check_optimizer`), so that bad settings
+            are refused now (HTTP 422, CLI exit 2) rather than failing the study when it first runs
+            (which the scheduler does for any study stored without the check).
 
     Raises:
         FieldError: naming the invalid field (spec, mission, warm start, campaign, settings).
@@ -101,7 +105,8 @@ def create_study(
             raise FieldError("campaign_id", f"campaign {spec.campaign_id} belongs to another API key")
     scenario = build_scenario(spec, session)
     warm = resolve_warm_start(spec, session)
-    check_optimizer(spec, warm)
+    if check_settings:
+        check_optimizer(spec, warm)
     study = Study(
         name=spec.name,
         algorithm=spec.algorithm,
