@@ -121,3 +121,24 @@ def refuse_simulation(monkeypatch: pytest.MonkeyPatch) -> list[str]:
     monkeypatch.setattr(sim.engine, "simulate_trace", sentinel("sim.engine.simulate_trace"))
     monkeypatch.setattr(sim.acoustics.noise_map, "ground_noise_map", sentinel("ground_noise_map"))
     return calls
+
+
+def test_building_the_app_imports_no_simulator() -> None:
+    """In a fresh interpreter: the app, its routes and schemas load without `sim` (the API translates)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = (
+        "import sys\n"
+        "from api.app import create_app\n"
+        "from api.settings import ApiSettings\n"
+        "app = create_app(ApiSettings(database_url='sqlite://'), store=object(), run_evaluations=False)\n"
+        "app.openapi()\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in ('sim', 'numba', 'torch', 'worker')))\n"
+    )
+    root = Path(__file__).resolve().parents[2]
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=root, capture_output=True, text=True, check=True, timeout=120
+    )
+    assert out.stdout.strip() == "[]", out.stdout
