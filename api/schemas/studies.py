@@ -3,15 +3,18 @@
 from __future__ import annotations
 
 import datetime as dt
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 from pydantic import Field
 
 from api.schemas.common import Page, PublicModel
 from hushtune import names
 
-StudyStatus = Literal[tuple(names.StudyStatus)]  # type: ignore[valid-type]
-"""``hushtune.names.StudyStatus`` as a literal, so the OpenAPI schema lists the values inline."""
+if TYPE_CHECKING:  # mypy cannot read a Literal built at run time; the values are strings
+    StudyStatus = str
+else:
+    StudyStatus = Literal[tuple(names.StudyStatus)]
+    """``hushtune.names.StudyStatus`` as a literal, so the OpenAPI schema lists the values inline."""
 
 
 class StudyLinks(PublicModel):

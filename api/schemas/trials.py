@@ -3,15 +3,18 @@
 from __future__ import annotations
 
 import datetime as dt
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from pydantic import Field
 
 from api.schemas.common import Page, PublicModel
 from hushtune import names
 
-TrialStatus = Literal[tuple(names.TrialStatus)]  # type: ignore[valid-type]
-"""``hushtune.names.TrialStatus`` as a literal, so the OpenAPI schema lists the values inline."""
+if TYPE_CHECKING:  # mypy cannot read a Literal built at run time; the values are strings
+    TrialStatus = str
+else:
+    TrialStatus = Literal[tuple(names.TrialStatus)]
+    """``hushtune.names.TrialStatus`` as a literal, so the OpenAPI schema lists the values inline."""
 
 
 class TrialTimings(PublicModel):
