@@ -211,3 +211,13 @@ def ensure_ziegler_nichols(store: Store) -> list[float]:
             row = queries.ziegler_nichols_controller(session)
         assert row is not None
         return [float(g) for g in row.gains]
+
+
+def prepare_warm_starts(store: Store, specs: Sequence[Any]) -> None:
+    """Store what the specs' warm starts need before the write transaction that creates them.
+
+    Today that is the automated Ziegler-Nichols controller (:func:`ensure_ziegler_nichols`) for a
+    ``"ziegler-nichols"`` warm start; other warm starts resolve inside the transaction.
+    """
+    if any(getattr(spec, "warm_start", None) == "ziegler-nichols" for spec in specs):
+        ensure_ziegler_nichols(store)

@@ -37,8 +37,7 @@ def create_campaign(
         budget=body.budget,
         seed=body.seed,
     )
-    if any(spec.warm_start == "ziegler-nichols" for _, spec in items):
-        catalog.ensure_ziegler_nichols(store)  # once, before the write transaction
+    catalog.prepare_warm_starts(store, [spec for _, spec in items])  # outside the write transaction
     with store.transaction(write=True) as session:
         campaign = campaigns.create_campaign(
             session,

@@ -44,9 +44,7 @@ def create_study(
     spec: StudySpec, store: StoreDep, settings: SettingsDep, principal: WriteKey, response: Response
 ) -> StudyCreated:
     """Submit a study (a `StudySpec`; everything but name, algorithm and budget has a default)."""
-    if spec.warm_start == "ziegler-nichols":
-        # Computed once (and stored) if absent, before the write transaction below opens.
-        catalog.ensure_ziegler_nichols(store)
+    catalog.prepare_warm_starts(store, [spec])  # outside the write transaction below
     with store.transaction(write=True) as session:
         study = studies.create_study(
             session,

@@ -157,7 +157,7 @@ class _Bar:
 
 def handle(args: argparse.Namespace) -> int:
     from hushtune.names import FINAL_STUDY_STATUSES, RUNNABLE_STUDY_STATUSES, StudyStatus
-    from services.catalog import ensure_ziegler_nichols
+    from services.catalog import prepare_warm_starts
     from services.executors import make_executor
     from services.store import StoreError, queries
     from services.studies.engine import Scheduler
@@ -167,8 +167,7 @@ def handle(args: argparse.Namespace) -> int:
     settings = settings_for(args, executor=args.executor, chunk_size=args.chunk_size)
     store = open_database(settings.database_url, create_if_blank=True)
     try:
-        if spec.warm_start == "ziegler-nichols":
-            ensure_ziegler_nichols(store)  # computed once and stored, outside the write below
+        prepare_warm_starts(store, [spec])  # e.g. Ziegler-Nichols: computed once, outside the write below
         with store.transaction(write=True) as s:
             study = find_resumable(s, spec)
             resumed = study is not None
