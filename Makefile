@@ -21,7 +21,7 @@ test: setup
 	$(VENV)/bin/pytest
 
 demo: setup
-	$(PY) -m services.demo
+	$(PY) -m services.cli demo
 
 bench: setup
 	@mkdir -p benchmarks/results

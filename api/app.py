@@ -63,7 +63,7 @@ def create_app(settings: ApiSettings | None = None, store: Store | None = None) 
         system,
         trials,
     )
-    from api.seed import seed
+    from services.catalog import seed
 
     settings = settings or get_api_settings()
     own_store = store is None

@@ -76,10 +76,10 @@ def main() -> None:
     from sqlalchemy import select
 
     from api.app import create_app
-    from api.service.apikeys import create_key
     from api.settings import ApiSettings
     from services.executors.inprocess import InProcessExecutor
     from services.jobs import FlightDispatcher, queries
+    from services.keys import create_key
     from services.store.models import Controller, Flight
     from services.store.testing import fresh_postgres_url, migrated_store, postgres_available
     from services.studies.spec import TurbulenceSpec

@@ -95,17 +95,7 @@ def _scenario_of(
             "budget": {"max_evaluations": 1},
         }
     )
-    try:
-        return build_scenario(stand_in, session)
-    except FieldError:
-        raise
-    except (ValueError, TypeError) as exc:
-        # NOTE(jobs): build_scenario still raises "field: reason" strings; its field leads the message.
-        text = str(exc)
-        head, sep, tail = text.partition(": ")
-        if sep and head and " " not in head:
-            raise FieldError(head, tail) from None
-        raise FieldError("mission", text) from None
+    return build_scenario(stand_in, session)
 
 
 def check_seeds(seeds: Sequence[int]) -> list[int]:

@@ -17,8 +17,8 @@ import pytest
 from fastapi.testclient import TestClient
 
 from api.app import create_app
-from api.service.apikeys import create_key
 from api.settings import ApiSettings
+from services.keys import create_key
 from services.store.db import Store
 from services.studies.testing import REPO
 from tests.api.evaluation_checks import fly_and_check, reads_import_no_simulator

@@ -1,4 +1,4 @@
-"""`make demo`: a real study on the embedded default (SQLite + local process pool, no servers).
+"""`hushtune demo` (`make demo`): a real study on the embedded default (SQLite + local pool, no servers).
 
 It prints the rotor model's hover point, then runs a GWO study on the paper's
 composite training mission, warm-started from the manual Ziegler-Nichols gains,
@@ -12,12 +12,10 @@ demo never touches the default database ``hushtune.db``.
 
 from __future__ import annotations
 
+import argparse
 import os
-import sys
 import time
 from pathlib import Path
-
-from services.cli import main as cli_main
 
 DEMO_EVALUATIONS = 3000
 """30 wolves x 100 generations: under a minute on two cores (about 70 evaluations/s)."""
@@ -35,8 +33,16 @@ def _rotor_summary() -> None:
     )
 
 
-def main() -> int:
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``hushtune demo``."""
+    p = subparsers.add_parser("demo", help="run the demo study on the embedded default (SQLite, local pool)")
+    p.set_defaults(func=lambda _args: run_demo())
+
+
+def run_demo() -> int:
     """Run the demo study and return the CLI's exit code."""
+    from services.cli import main as cli_main
+
     db_path = Path(os.environ.get("HUSHTUNE_DEMO_DB", "hushtune-demo.db")).resolve()
     for suffix in ("", "-wal", "-shm"):
         Path(f"{db_path}{suffix}").unlink(missing_ok=True)
@@ -58,7 +64,3 @@ def main() -> int:
     )
     print(f"demo finished in {time.perf_counter() - started:.1f} s; study stored in {db_path}")
     return code
-
-
-if __name__ == "__main__":
-    sys.exit(main())
