@@ -14,7 +14,7 @@ import logging
 import time
 import uuid
 from collections.abc import Iterable, Sequence
-from typing import Any
+from typing import Any, cast
 
 from services.executors.base import EVALUATION, Executor, Item, Outcome
 
@@ -124,8 +124,8 @@ class CeleryExecutor(Executor):
                 # kombu keeps a queue as Redis lists (one per priority step) and the messages
                 # workers hold in the hash "unacked"; both store the message JSON.
                 keys = [self._queue] + [f"{self._queue}\x06\x16{p}" for p in (3, 6, 9)]
-                raw = [m for key in keys for m in client.lrange(key, 0, -1)]
-                raw += [json.loads(v)[0] for v in client.hvals("unacked")]
+                raw: list[Any] = [m for key in keys for m in cast(list, client.lrange(key, 0, -1))]
+                raw += [json.loads(v)[0] for v in cast(list, client.hvals("unacked"))]
                 for message in raw:
                     body = json.loads(message) if isinstance(message, (bytes, str)) else message
                     task_id = body.get("headers", {}).get("id")

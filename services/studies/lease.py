@@ -16,8 +16,9 @@ Contract:
 from __future__ import annotations
 
 import datetime as dt
+from typing import Any, cast
 
-from sqlalchemy import or_, select, update
+from sqlalchemy import CursorResult, or_, select, update
 from sqlalchemy.orm import Session
 
 from hushtune.names import RUNNABLE_STUDY_STATUSES, StudyStatus
@@ -67,7 +68,7 @@ def acquire(session: Session, study_id: int, owner: str, ttl_s: float) -> bool:
         )
         .execution_options(synchronize_session=False)
     )
-    return result.rowcount == 1
+    return cast(CursorResult[Any], result).rowcount == 1
 
 
 def fence(session: Session, study_id: int, owner: str, ttl_s: float, active_delta_s: float = 0.0) -> Study:
@@ -87,7 +88,7 @@ def fence(session: Session, study_id: int, owner: str, ttl_s: float, active_delt
         )
         .execution_options(synchronize_session=False)
     )
-    if result.rowcount != 1:
+    if cast(CursorResult[Any], result).rowcount != 1:
         raise LeaseLost(f"study {study_id}: lease is no longer held by {owner}")
     study = session.get(Study, study_id, populate_existing=True)
     assert study is not None

@@ -6,23 +6,26 @@ database (PostgreSQL), and a study is never driven by two at once (see
 
 1. take the lease (compare-and-set with expiry; renewed by a heartbeat);
 2. restore the optimizer from the last committed state;
-3. re-dispatch trials that were asked but never told (same number and seed,
-   so the same outcome);
-4. ``ask``; write the new ``pending`` trials and the optimizer state in ONE
-   transaction; dispatch them to the executor in chunks;
-5. ingest outcomes as they arrive (idempotently, with the budget counters);
-   an outcome that is an error, or a chunk past its deadline, is re-dispatched
-   alone until ``max_attempts`` failures, then the trial is ``failed`` with the
-   spec's penalty cost; when the generation is final, ``tell`` it in trial
+3. resume the generation in flight, if any: adopt the tasks an earlier scheduler
+   left running, re-dispatch the rest (same number and seed, so the same outcome);
+4. ``ask``; write the new trials and the optimizer state in ONE transaction;
+   dispatch them to the executor in chunks (with the study's baseline, once);
+5. feed outcomes and deadlines to the generation model
+   (``services.studies.generation``) and persist the actions it returns, one fenced
+   transaction per batch; when every slot is final, ``tell`` the generation in trial
    order and commit the state;
 6. stop on the budget (evaluations, active seconds summed across restarts,
    target cost), pause or cancel; store the best controller at the end.
+
+The scheduler shares its executor with work sources (``services.studies.sharing``):
+it dispatches them while it waits and forgets only its own studies' tasks.
 
 Determinism: generations are synchronous (ask, evaluate all, tell all in
 number order), the candidates are a function of the seed and the told costs,
 and seeds are a function of the study seed and the trial number, so a study
 killed at any point and resumed produces exactly the trials of an
-uninterrupted run (for the evaluation and target-cost budgets).
+uninterrupted run (for the evaluation and target-cost budgets). The baseline
+is evaluated beside the trials and changes none of them.
 """
 
 from __future__ import annotations
@@ -41,26 +44,28 @@ from typing import Any
 import numpy as np
 from sqlalchemy import insert, select, update
 
-from hushtune.names import N_GAINS
+from hushtune.names import FINAL_TRIAL_STATUSES, N_GAINS, Seeding, StudyStatus, TrialStatus
 from services.executors.base import Executor, Outcome
 from services.executors.source import DISPATCH_EVERY_S, WorkSource
 from services.store.db import Store, StoreError, StoreUnavailable
-from services.store.models import FINAL_TRIAL_STATUSES, Study, Trial, utcnow
+from services.store.models import Study, Trial, utcnow
 from services.studies import lease as leases
-from services.studies.records import complete_trial, fail_trial, store_best_controller
+from services.studies import records
+from services.studies.generation import (
+    Action,
+    Complete,
+    CountFailure,
+    FailFinal,
+    Forget,
+    Generation,
+    ItemAction,
+    Slot,
+    SlotState,
+)
+from services.studies.sharing import BASELINE_PREFIX, SharedExecutor, baseline_key, key_id, trial_key
 from services.studies.spec import StudySpec, parse_spec
 
 log = logging.getLogger(__name__)
-
-TRIAL_PREFIX = "trial:"
-"""Executor keys of trials: ``trial:<trial id>``."""
-BASELINE_PREFIX = "baseline:"
-"""Executor key of a study's baseline: ``baseline:<study id>``."""
-
-
-def trial_key(trial_id: int) -> str:
-    """The executor key of trial ``trial_id``."""
-    return f"{TRIAL_PREFIX}{trial_id}"
 
 
 def trial_seed(study_seed: int, number: int, seeding: str) -> int:
@@ -69,25 +74,9 @@ def trial_seed(study_seed: int, number: int, seeding: str) -> int:
     ``per_trial`` seeds come from ``numpy.random.SeedSequence((study_seed, number))``,
     so they are the same in every process and on every machine.
     """
-    if seeding == "common":
+    if seeding == Seeding.COMMON:
         return int(study_seed)
     return int(np.random.SeedSequence((int(study_seed), int(number))).generate_state(1)[0] & 0x7FFFFFFF)
-
-
-def _check_prefixes(prefixes: list[str]) -> None:
-    """Refuse source prefixes that are empty, or that one key could match twice.
-
-    Raises:
-        ValueError: naming the offending prefix.
-    """
-    taken = [TRIAL_PREFIX, BASELINE_PREFIX]
-    for p in prefixes:
-        if not p:
-            raise ValueError("sources: a work source needs a non-empty key prefix")
-        clash = [q for q in taken if p.startswith(q) or q.startswith(p)]
-        if clash:
-            raise ValueError(f"sources: prefix {p!r} overlaps {clash[0]!r}")
-        taken.append(p)
 
 
 @dataclass(frozen=True)
@@ -102,31 +91,6 @@ class Progress:
     active_seconds: float
     max_active_seconds: float | None
     evals_per_s: float
-
-
-@dataclass
-class _Slot:
-    """An outstanding trial in memory: what to send and where it is."""
-
-    trial_id: int
-    number: int
-    gains: list[float]
-    seed: int
-    failures: int
-    task_id: str | None = None
-    deadline: float = 0.0
-    last_error: str | None = None
-    final: bool = False
-    retry_alone: bool = False
-    sent_as: str | None = None
-    """On resume: the task an earlier scheduler sent this trial in (``trials.task_id``)."""
-    sent_until: dt.datetime | None = None
-    """On resume: that dispatch's deadline (``trials.deadline_at``)."""
-
-    @property
-    def key(self) -> str:
-        """The executor key of this trial."""
-        return trial_key(self.trial_id)
 
 
 @dataclass
@@ -147,12 +111,13 @@ class Scheduler:
 
     Args:
         store: the database.
-        executor: where batches run.
+        executor: where tasks run (shared with ``sources``).
         name: unique scheduler name (default ``host:pid:random``), recorded on trials.
         lease_ttl_s: lease lifetime; renewed every third of it while driving.
         batch_deadline_s: a chunk not back within this time is re-dispatched.
         max_attempts: failed dispatches (errors or deadlines) before a trial is ``failed``.
-        poll_interval_s: sleep between looks for runnable studies when idle.
+        poll_interval_s: time between looks for runnable studies when idle (spent
+            serving the sources).
         chunk_size: candidates per executor task (default: the executor's).
         on_progress: called with a `Progress` after each ingest.
         pause_on_stop: when ``stop`` is requested, pause the study (embedded
@@ -195,12 +160,8 @@ class Scheduler:
         self.on_progress = on_progress
         self.pause_on_stop = pause_on_stop
         self.stop_event = threading.Event()
+        self.shared = SharedExecutor(executor, sources, self.stop_event)
         self._heartbeat_every = max(min(lease_ttl_s / 3.0, 1.0), 0.05)
-        self.sources = tuple(sources)
-        _check_prefixes([src.prefix for src in self.sources])
-        self._tasks: set[str] = set()
-        """Task ids this scheduler submitted or adopted for its studies (and may forget)."""
-        self._next_dispatch = 0.0
 
     # ------------------------------------------------------------------ outer loop
     def run(
@@ -211,6 +172,8 @@ class Scheduler:
         max_runtime_s: float | None = None,
     ) -> None:
         """Drive runnable studies until stopped (or, with ``until_idle``, none is left).
+
+        Between studies the scheduler keeps serving its work sources.
 
         Args:
             study_ids: only these studies.
@@ -228,7 +191,7 @@ class Scheduler:
                     waiting = bool(candidates) or leases.has_runnable(s, only=study_ids)
             except StoreUnavailable as exc:
                 log.warning("database unavailable (%s); retrying", exc)
-                self._idle(min(self.poll_interval_s, 1.0))
+                self.shared.idle(min(self.poll_interval_s, 1.0))
                 continue
             driven = False
             for sid in candidates:
@@ -240,8 +203,8 @@ class Scheduler:
                     # A database error that is not a lost connection: keep the scheduler alive;
                     # the study is retried from its committed state once its lease expires.
                     log.exception("study %s: database error; will retry", sid)
-                    self._forget_own()
-                    self._idle(self.poll_interval_s)
+                    self.shared.forget_own()
+                    self.shared.idle(self.poll_interval_s)
                     break
                 if outcome != "not_acquired":
                     driven = True
@@ -249,64 +212,11 @@ class Scheduler:
             if not driven:
                 if until_idle and not waiting:
                     return
-                self._idle(self.poll_interval_s)
+                self.shared.idle(self.poll_interval_s)
 
     def stop(self) -> None:
         """Ask the loop to stop at the next check (safe from a signal handler)."""
         self.stop_event.set()
-
-    # ------------------------------------------------------------------ the shared executor
-    def _pump(self, timeout: float) -> list[Outcome]:
-        """Dispatch the sources when due, poll the executor, route outcomes; return the scheduler's.
-
-        Waits at most ``timeout`` seconds (also when nothing is outstanding, so the callers'
-        loops never spin).
-        """
-        if self.sources and time.monotonic() >= self._next_dispatch:
-            for src in self.sources:
-                src.dispatch(self.executor)
-            self._next_dispatch = time.monotonic() + DISPATCH_EVERY_S
-        if self.executor.outstanding:
-            outcomes = self.executor.poll(timeout=timeout)
-        else:
-            self.stop_event.wait(timeout)
-            outcomes = []
-        return self._route(outcomes) if outcomes else outcomes
-
-    def _route(self, outcomes: list[Outcome]) -> list[Outcome]:
-        """Hand each source its outcomes (by key prefix); return the scheduler's own."""
-        own: list[Outcome] = []
-        theirs: dict[int, list[Outcome]] = {}
-        for out in outcomes:
-            if out.key.startswith((TRIAL_PREFIX, BASELINE_PREFIX)):
-                own.append(out)
-                self._tasks.discard(out.task_id)
-                continue
-            for i, src in enumerate(self.sources):
-                if out.key.startswith(src.prefix):
-                    theirs.setdefault(i, []).append(out)
-                    break
-            else:
-                log.warning("outcome for unknown key %r dropped", out.key)
-        for i, batch in theirs.items():
-            self.sources[i].accept(batch)
-        return own
-
-    def _idle(self, seconds: float) -> bool:
-        """Serve the sources for ``seconds`` (instead of sleeping); True if a stop was requested."""
-        end = time.monotonic() + seconds
-        while not self.stop_event.is_set():
-            left = end - time.monotonic()
-            if left <= 0:
-                return False
-            self._pump(min(left, DISPATCH_EVERY_S))  # a study's stale outcomes: its tasks are forgotten
-        return True
-
-    def _forget_own(self) -> None:
-        """Forget the tasks of this scheduler's studies, and only those (sources keep theirs)."""
-        if self._tasks:
-            self.executor.forget(sorted(self._tasks))
-            self._tasks.clear()
 
     # ------------------------------------------------------------------ one study
     def drive(self, study_id: int) -> str:
@@ -325,12 +235,12 @@ class Scheduler:
                 # start over from the committed state once it is back: the same path as a
                 # scheduler restart, so nothing is lost or doubled.
                 log.warning("study %s: database unavailable (%s); recovering", study_id, exc)
-                self._forget_own()
-                if self._idle(backoff):
+                self.shared.forget_own()
+                if self.shared.idle(backoff):
                     return "stopped"
                 backoff = min(backoff * 2, 5.0)
             except leases.LeaseLost:
-                self._forget_own()
+                self.shared.forget_own()
                 return "lost_lease"
 
     def _drive(self, study_id: int) -> str:
@@ -344,12 +254,12 @@ class Scheduler:
             try:
                 ctx = self._context(study)
             except (ValueError, TypeError, KeyError) as exc:
-                study.status = "failed"
+                study.status = StudyStatus.FAILED
                 study.error = f"cannot start: {exc}"
                 study.finished_at = utcnow()
                 leases.release(s, study_id, self.name)
                 return "failed"
-        self._forget_own()
+        self.shared.forget_own()
         while True:
             try:
                 outcome = self._step(ctx)
@@ -363,11 +273,11 @@ class Scheduler:
                 return outcome
 
     def _fail_study(self, ctx: _Ctx, error: str) -> None:
-        self._forget_own()
+        self.shared.forget_own()
         with self.store.transaction(write=True) as s:
             study = self._fence(s, ctx)
             study.error = error[:4000]
-            self._finish(s, study, "failed", "error")
+            self._finish(s, study, StudyStatus.FAILED, "error")
 
     def _context(self, study: Study) -> _Ctx:
         from services.optimizers import make_optimizer, restore
@@ -392,6 +302,13 @@ class Scheduler:
         ctx.mark = now
         return study
 
+    def _generation(
+        self, slots: list[Slot], adoptable: dict[str, tuple[str, dt.datetime]] | None = None
+    ) -> Generation:
+        return Generation(
+            slots, max_attempts=self.max_attempts, deadline_s=self.batch_deadline_s, adoptable=adoptable
+        )
+
     def _step(self, ctx: _Ctx) -> str | None:
         """One generation. Returns a stop reason, or None to go on.
 
@@ -414,66 +331,80 @@ class Scheduler:
                 n = self._ask_size(study, ctx)
                 if reason is None and n == 0:
                     reason = "max_evaluations"
-                if reason is not None:
-                    self._finish(s, study, "completed", reason)
+                if reason is not None and study.baseline is None and study.n_done > 0:
+                    # A study from before baselines were stored: evaluate it on its own first.
+                    gen = self._generation([self._baseline_slot(study, ctx)])
+                elif reason is not None:
+                    self._finish(s, study, StudyStatus.COMPLETED, reason)
                     return "completed"
-                slots = self._ask(s, study, ctx, n)
+                else:
+                    gen = self._ask(s, study, ctx, n)
             else:
-                slots = [self._slot(t) for t in rows]
-        if fresh:
-            self._submit(ctx, slots)
-        else:  # resumed mid-generation: keep what is final, adopt what still runs, re-send the rest
-            waiting = [sl for sl in slots if not sl.final]
-            adopted = self._adopt(ctx, waiting)
-            self._dispatch(ctx, [sl for sl in waiting if sl.trial_id not in adopted])
-        return self._evaluate(ctx, slots)
+                gen = self._resumed(rows)
+            if study.baseline is None and baseline_key(study.id) not in gen:
+                gen.add(self._baseline_slot(study, ctx))
+        if not fresh:  # resumed mid-generation: keep what is final, adopt what still runs, re-send the rest
+            self._adopt(ctx, gen)
+        self._send(ctx, gen, mark=not fresh)
+        return self._evaluate(ctx, gen)
 
-    def _adopt(self, ctx: _Ctx, slots: list[_Slot]) -> set[int]:
+    def _baseline_slot(self, study: Study, ctx: _Ctx) -> Slot:
+        """The study's baseline: its warm start (or the manual gains) with trial 0's seed."""
+        from services.optimizers.box import MANUAL_GAINS
+
+        gains = study.warm_start_gains if study.warm_start_gains is not None else MANUAL_GAINS
+        seed = trial_seed(int(study.seed), 0, ctx.spec.turbulence.seeding)
+        return Slot(baseline_key(study.id), [float(g) for g in gains], seed)
+
+    def _resumed(self, rows: list[Trial]) -> Generation:
+        """The generation in flight as an earlier scheduler left it (final, or to adopt or re-send)."""
+        slots = []
+        adoptable: dict[str, tuple[str, dt.datetime]] = {}
+        for t in rows:
+            key = trial_key(t.id)
+            final = t.status in FINAL_TRIAL_STATUSES
+            state = SlotState.FINAL if final else SlotState.QUEUED
+            slots.append(Slot(key, list(t.gains), int(t.seed), state, t.failures, error=t.error))
+            if t.status == TrialStatus.RUNNING and t.task_id and t.deadline_at is not None:
+                adoptable[key] = (t.task_id, t.deadline_at)
+        return self._generation(slots, adoptable)
+
+    def _adopt(self, ctx: _Ctx, gen: Generation) -> None:
         """Hand the executor the tasks an earlier scheduler sent and that have time left.
 
         A scheduler that died (or lost its database) leaves its last generation queued or
         running on the workers; collecting those results instead of sending the trials again
         saves up to a generation of work per restart and keeps the fleet free of duplicates.
-        Returns the trial ids adopted; their deadlines are the stored ones.
+        The adopted slots keep their stored deadlines.
         """
-        if not self.executor.adopts:
-            return set()
+        if not self.shared.adopts:
+            return
         now = utcnow()
-        tasks: dict[str, list[_Slot]] = {}
-        for sl in slots:
-            if sl.sent_as and sl.sent_until is not None and sl.sent_until > now:
-                tasks.setdefault(sl.sent_as, []).append(sl)
-        found = self.executor.adopt({t: [sl.key for sl in group] for t, group in tasks.items()})
-        self._tasks.update(found)
-        adopted: set[int] = set()
-        for task_id in found:
-            for sl in tasks[task_id]:
-                sl.task_id = task_id
-                sl.deadline = time.monotonic() + (sl.sent_until - now).total_seconds()  # type: ignore[operator]
-                adopted.add(sl.trial_id)
+        tasks = gen.adoptable_tasks(now)
+        found = self.shared.adopt(tasks)
+        adopted = gen.adopted(found, now, time.monotonic())
         if adopted:
             log.info("study %s: adopted %d trials in %d tasks of an earlier scheduler",
                      ctx.study_id, len(adopted), len(found))
-        return adopted
 
     def _control(self, s: Any, study: Study, ctx: _Ctx) -> str | None:
         """React to pause, cancel or a stop request (inside a fenced transaction)."""
-        if study.status == "queued":
-            study.status = "running"  # resumed while we held the lease
-        if study.status == "paused":
+        if study.status == StudyStatus.QUEUED:
+            study.status = StudyStatus.RUNNING  # resumed while we held the lease
+        if study.status == StudyStatus.PAUSED:
             leases.release(s, study.id, self.name)
             return "paused"
-        if study.status == "cancelled":
+        if study.status == StudyStatus.CANCELLED:
             self._cancel_outstanding(s, study)
-            store_best_controller(s, study)
+            records.store_best_controller(s, study)
             leases.release(s, study.id, self.name)
             return "cancelled"
-        if study.status != "running":
+        if study.status != StudyStatus.RUNNING:
             leases.release(s, study.id, self.name)
             return study.status
         if self.stop_event.is_set():
             if self.pause_on_stop:
-                study.status = "paused"
+                study.status = StudyStatus.PAUSED
             leases.release(s, study.id, self.name)
             return "stopped"
         return None
@@ -484,13 +415,13 @@ class Scheduler:
             select(Trial).where(Trial.study_id == study.id, Trial.status.not_in(FINAL_TRIAL_STATUSES))
         )
         for trial in rows:
-            fail_trial(s, study, trial, "study cancelled", parse_spec(study.spec).failure_penalty)
+            records.fail_trial(s, study, trial, "study cancelled", parse_spec(study.spec).failure_penalty)
 
     def _finish(self, s: Any, study: Study, status: str, reason: str) -> None:
         study.status = status
         study.stop_reason = reason
         study.finished_at = utcnow()
-        store_best_controller(s, study)
+        records.store_best_controller(s, study)
         leases.release(s, study.id, self.name)
 
     @staticmethod
@@ -525,22 +456,7 @@ class Scheduler:
             )
         )
 
-    @staticmethod
-    def _slot(t: Trial) -> _Slot:
-        return _Slot(
-            trial_id=t.id,
-            number=t.number,
-            gains=list(t.gains),
-            seed=int(t.seed),
-            failures=t.failures,
-            final=t.status in FINAL_TRIAL_STATUSES,
-            last_error=t.error,
-            retry_alone=t.failures > 0,
-            sent_as=t.task_id if t.status == "running" else None,
-            sent_until=t.deadline_at if t.status == "running" else None,
-        )
-
-    def _ask(self, s: Any, study: Study, ctx: _Ctx, n: int) -> list[_Slot]:
+    def _ask(self, s: Any, study: Study, ctx: _Ctx, n: int) -> Generation:
         """Ask ``n`` candidates and write them with the optimizer state (same transaction).
 
         One multi-row INSERT ... RETURNING, not ``n`` ORM objects: the ask sits on the
@@ -554,14 +470,14 @@ class Scheduler:
         seeding = ctx.spec.turbulence.seeding
         now = utcnow()
         deadline_at = now + dt.timedelta(seconds=self.batch_deadline_s)
-        rows = [
+        rows: list[dict[str, Any]] = [
             {
                 "study_id": study.id,
                 "number": study.next_number + i,
                 "generation": generation,
                 "gains": [float(g) for g in row],
                 "seed": trial_seed(int(study.seed), study.next_number + i, seeding),
-                "status": "running",
+                "status": TrialStatus.RUNNING,
                 "attempts": 1,
                 "failures": 0,
                 "scheduler": self.name,
@@ -577,64 +493,64 @@ class Scheduler:
         study.generation = generation
         study.optimizer_state = ctx.optimizer.state()
         s.flush()
-        return [
-            _Slot(int(i), r["number"], r["gains"], int(r["seed"]), 0) for i, r in zip(ids, rows, strict=True)
-        ]
+        return self._generation(
+            [Slot(trial_key(int(i)), r["gains"], int(r["seed"])) for i, r in zip(ids, rows, strict=True)]
+        )
 
     # ------------------------------------------------------------------ evaluation
-    def _dispatch(self, ctx: _Ctx, slots: list[_Slot]) -> None:
-        """Re-dispatch: mark ``slots`` running (attempts + 1, new deadline), then submit them."""
-        if not slots:
+    def _send(self, ctx: _Ctx, gen: Generation, *, mark: bool) -> None:
+        """Send the QUEUED slots: together in chunks, and alone those retried after a failure.
+
+        Args:
+            mark: mark their trials ``running`` first (attempts + 1, new deadline); False
+                for the trials of a fresh ask, which were written that way.
+        """
+        together, alone = gen.queued()
+        if not (together or alone):
+            return
+        if mark:
+            self._mark_dispatched(ctx, gen, together + alone)
+            together, alone = gen.queued()
+        assigned: dict[str, str] = {}
+        if together:
+            assigned.update(self.shared.submit(ctx.scenario, [sl.item for sl in together], self.chunk_size))
+        for sl in alone:
+            assigned.update(self.shared.submit(ctx.scenario, [sl.item], 1))
+        gen.sent(assigned, time.monotonic())
+        self._record_tasks(ctx, assigned)
+
+    def _mark_dispatched(self, ctx: _Ctx, gen: Generation, slots: list[Slot]) -> None:
+        """Mark the trials of ``slots`` running for a re-dispatch (one fenced transaction)."""
+        ids = [key_id(sl.key) for sl in slots if not sl.key.startswith(BASELINE_PREFIX)]
+        if not ids:
             return
         now = utcnow()
         deadline_at = now + dt.timedelta(seconds=self.batch_deadline_s)
         with self.store.transaction(write=True) as s:
             self._fence(s, ctx)
-            rows = {
-                t.id: t for t in s.scalars(select(Trial).where(Trial.id.in_([sl.trial_id for sl in slots])))
-            }
-            for slot in slots:
-                trial = rows[slot.trial_id]
+            for trial in s.scalars(select(Trial).where(Trial.id.in_(ids))):
                 if trial.status in FINAL_TRIAL_STATUSES:
-                    slot.final = True
+                    gen.final_elsewhere(trial_key(trial.id))
                     continue
-                trial.status = "running"
+                trial.status = TrialStatus.RUNNING
                 trial.attempts += 1
                 trial.dispatched_at = now
                 trial.deadline_at = deadline_at
                 trial.scheduler = self.name
-        self._submit(ctx, [sl for sl in slots if not sl.final])
 
-    def _submit(self, ctx: _Ctx, slots: list[_Slot]) -> None:
-        """Hand slots to the executor: together in chunks, or alone when retried after a failure."""
-        together = [sl for sl in slots if not sl.retry_alone]
-        alone = [sl for sl in slots if sl.retry_alone]
-        assigned: dict[str, str] = {}
-        if together:
-            items = [(sl.key, sl.gains, sl.seed) for sl in together]
-            assigned.update(self.executor.submit(ctx.scenario, items, self.chunk_size))
-        for sl in alone:
-            assigned.update(self.executor.submit(ctx.scenario, [(sl.key, sl.gains, sl.seed)], 1))
-        self._tasks.update(assigned.values())
-        deadline = time.monotonic() + self.batch_deadline_s
-        for sl in slots:
-            sl.task_id = assigned[sl.key]
-            sl.deadline = deadline
-        self._record_tasks(ctx, slots)
-
-    def _record_tasks(self, ctx: _Ctx, slots: list[_Slot]) -> None:
+    def _record_tasks(self, ctx: _Ctx, assigned: dict[str, str]) -> None:
         """Store which task carries each trial, so that a successor can adopt the task.
 
         Written after sending (a crash before this line leaves no id, and the successor
         simply sends the trials again), one UPDATE per task, fenced; skipped for executors
         that cannot adopt (the local pool's work dies with its scheduler).
         """
-        if not self.executor.adopts:
+        if not self.shared.adopts:
             return
         by_task: dict[str, list[int]] = {}
-        for sl in slots:
-            if sl.task_id is not None:
-                by_task.setdefault(sl.task_id, []).append(sl.trial_id)
+        for key, task_id in assigned.items():
+            if not key.startswith(BASELINE_PREFIX):
+                by_task.setdefault(task_id, []).append(key_id(key))
         if not by_task:
             return
         with self.store.transaction(write=True) as s:
@@ -642,42 +558,32 @@ class Scheduler:
             for task_id, ids in by_task.items():
                 s.execute(
                     update(Trial)
-                    .where(Trial.id.in_(ids), Trial.status == "running")
+                    .where(Trial.id.in_(ids), Trial.status == TrialStatus.RUNNING)
                     .values(task_id=task_id)
                     .execution_options(synchronize_session=False)
                 )
 
-    def _evaluate(self, ctx: _Ctx, slots: list[_Slot]) -> str | None:
+    def _evaluate(self, ctx: _Ctx, gen: Generation) -> str | None:
         """Wait until every slot of the generation is final; None, or a stop reason."""
-        by_key = {sl.key: sl for sl in slots}
         last_beat = time.monotonic()
-        while not all(sl.final for sl in slots):
-            outcomes = self._pump(min(self._heartbeat_every, DISPATCH_EVERY_S))
+        while not gen.done:
+            outcomes = self.shared.pump(min(self._heartbeat_every, DISPATCH_EVERY_S))
             now = time.monotonic()
-            expired = [sl for sl in slots if not sl.final and sl.task_id is not None and now > sl.deadline]
-            if expired:
-                gone = sorted({sl.task_id for sl in expired if sl.task_id})
-                self.executor.forget(gone)
-                self._tasks.difference_update(gone)
-                for sl in expired:
-                    sl.last_error = f"no result within the batch deadline of {self.batch_deadline_s:g} s"
-                    sl.task_id = None
-            relevant = [o for o in outcomes if o.key in by_key and not by_key[o.key].final]
+            relevant = [o for o in outcomes if o.key in gen and gen[o.key].state is not SlotState.FINAL]
+            due = gen.next_deadline()
+            expired = due is not None and now > due
             if not (relevant or expired or now - last_beat >= self._heartbeat_every):
                 continue
-            retry, status = self._ingest(ctx, by_key, relevant, expired)
+            status = self._ingest(ctx, gen, relevant, now)
             last_beat = time.monotonic()
-            if (status in ("paused", "cancelled") or self.stop_event.is_set()) and not all(
-                sl.final for sl in slots
-            ):
-                self._forget_own()
+            halted = status in (StudyStatus.PAUSED, StudyStatus.CANCELLED) or self.stop_event.is_set()
+            if halted and not gen.done:
+                self.shared.forget_own()
                 stop = self._step_control(ctx)
                 if stop is not None:
                     return stop
-                # Resumed before we noticed: send the forgotten work again.
-                retry = [sl for sl in slots if not sl.final]
-            if retry:
-                self._dispatch(ctx, retry)
+                gen.forgotten()  # resumed before we noticed: send the forgotten work again
+            self._send(ctx, gen, mark=True)
         return None
 
     def _step_control(self, ctx: _Ctx) -> str | None:
@@ -685,70 +591,67 @@ class Scheduler:
             study = self._fence(s, ctx)
             return self._control(s, study, ctx)
 
-    def _ingest(
-        self, ctx: _Ctx, by_key: dict[str, _Slot], outcomes: list[Outcome], expired: list[_Slot]
-    ) -> tuple[list[_Slot], str]:
-        """Write outcomes and failures in one fenced transaction.
+    def _ingest(self, ctx: _Ctx, gen: Generation, outcomes: list[Outcome], now: float) -> str:
+        """Feed outcomes, then the clock, to the generation; persist its actions in one fenced transaction.
 
         Returns:
-            The slots to re-dispatch, and the study's status (to notice pause/cancel).
+            The study's status (to notice pause/cancel).
         """
-        retry: list[_Slot] = []
         with self.store.transaction(write=True) as s:
             study = self._fence(s, ctx)
             status = study.status
-            penalty = ctx.spec.failure_penalty
-            seen: set[int] = set()
-            ids = {by_key[o.key].trial_id for o in outcomes} | {sl.trial_id for sl in expired}
-            rows = {t.id: t for t in s.scalars(select(Trial).where(Trial.id.in_(ids)))} if ids else {}
+            actions: list[Action] = []
             for out in outcomes:
-                slot = by_key[out.key]
-                if slot.trial_id in seen or slot.final:
-                    continue
-                if slot.task_id is not None and out.task_id != slot.task_id and out.error is not None:
-                    continue  # an error from a superseded dispatch says nothing about the current one
-                seen.add(slot.trial_id)
-                trial = rows[slot.trial_id]
-                trial.task_id = out.task_id  # the dispatch that delivered (or failed) it
-                if out.result is not None:
-                    complete_trial(s, study, trial, out.result, out.worker)
-                    slot.final = True
-                    ctx.session_done += 1
-                    continue
-                slot.last_error = out.error
-                if self._count_failure(s, study, trial, slot, penalty):
-                    ctx.session_done += 1
-                else:
-                    retry.append(slot)
-            for slot in expired:
-                if slot.final or slot.trial_id in seen:
-                    continue
-                trial = rows[slot.trial_id]
-                if self._count_failure(s, study, trial, slot, penalty):
-                    ctx.session_done += 1
-                else:
-                    retry.append(slot)
+                actions.extend(gen.on_outcome(out))
+            actions.extend(gen.on_expired(now))
+            self._persist(s, study, ctx, gen, actions)
             progress = self._progress(study, ctx)
         if self.on_progress is not None:
             self.on_progress(progress)
-        return retry, status
+        return status
 
-    def _count_failure(self, s: Any, study: Study, trial: Trial, slot: _Slot, penalty: float) -> bool:
-        """Count a failed dispatch; True if the trial is now ``failed`` for good."""
-        if trial.status in FINAL_TRIAL_STATUSES:
-            slot.final = True
-            return False
-        trial.failures += 1
-        trial.error = slot.last_error
-        slot.failures = trial.failures
-        slot.task_id = None
-        slot.retry_alone = True  # isolate it: its chunk-mates must not fail with it
-        if trial.failures >= self.max_attempts:
-            fail_trial(s, study, trial, f"failed {trial.failures} times; last: {slot.last_error}", penalty)
-            slot.final = True
-            return True
-        trial.status = "pending"
-        return False
+    def _persist(self, s: Any, study: Study, ctx: _Ctx, gen: Generation, actions: list[Action]) -> None:
+        """Carry out the generation's actions (inside the caller's fenced transaction)."""
+        ids = {
+            key_id(a.key)
+            for a in actions
+            if not isinstance(a, Forget) and not a.key.startswith(BASELINE_PREFIX)
+        }
+        rows = {t.id: t for t in s.scalars(select(Trial).where(Trial.id.in_(ids)))} if ids else {}
+        penalty = ctx.spec.failure_penalty
+        for a in actions:
+            if isinstance(a, Forget):
+                self.shared.forget(a.task_ids)
+                continue
+            if a.key.startswith(BASELINE_PREFIX):
+                self._persist_baseline(study, gen, a)
+                continue
+            trial = rows[key_id(a.key)]
+            if isinstance(a, Complete):
+                trial.task_id = a.task_id  # the dispatch that delivered it
+                records.complete_trial(s, study, trial, a.result, a.worker)
+                ctx.session_done += 1
+            elif trial.status in FINAL_TRIAL_STATUSES:
+                gen.final_elsewhere(a.key)  # written by another path: a finished trial is never rewritten
+            else:
+                if a.task_id is not None:
+                    trial.task_id = a.task_id  # the dispatch that failed
+                if isinstance(a, CountFailure):
+                    records.count_failure(trial, a.error)
+                else:
+                    records.count_failure(trial, gen[a.key].error or "")
+                    records.fail_trial(s, study, trial, a.error, penalty)
+                    ctx.session_done += 1
+
+    @staticmethod
+    def _persist_baseline(study: Study, gen: Generation, a: ItemAction) -> None:
+        slot = gen[a.key]
+        if isinstance(a, Complete):
+            records.store_baseline(study, slot.gains, slot.seed, evaluation=a.result)
+        elif isinstance(a, FailFinal):
+            records.store_baseline(study, slot.gains, slot.seed, error=a.error)
+        elif isinstance(a, CountFailure):
+            log.info("study %s: baseline failed (%s); retrying", study.id, a.error)
 
     def _progress(self, study: Study, ctx: _Ctx) -> Progress:
         elapsed = max(time.monotonic() - ctx.session_started, 1e-9)
