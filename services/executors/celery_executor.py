@@ -10,6 +10,7 @@ scheduler re-dispatches it when its deadline passes.
 from __future__ import annotations
 
 import contextlib
+import itertools
 import logging
 import time
 import uuid
@@ -19,6 +20,48 @@ from typing import Any, cast
 from services.executors.base import EVALUATION, Executor, Item, Outcome
 
 log = logging.getLogger(__name__)
+
+# NOTE: adoption reads kombu's Redis transport directly (kombu has no API to look a message up
+# by task id): a queue is a Redis list per priority step, named ``<queue>`` and
+# ``<queue><PRIORITY_SEPARATOR><step>``, and messages held by workers live in the hash
+# ``UNACKED_HASH`` as JSON ``[message, exchange, routing_key]``. This layout was verified on
+# the versions below by tests/executors/test_broker_layout.py, which fails if it moves.
+PRIORITY_SEPARATOR = "\x06\x16"
+PRIORITY_STEPS: tuple[int, ...] = (3, 6, 9)
+"""kombu's priority steps after 0 (the bare queue name)."""
+UNACKED_HASH = "unacked"
+LAYOUT_VERIFIED: dict[str, tuple[str, str]] = {
+    "kombu": ("5.7", "5.8"),
+    "celery": ("5.7", "5.8"),
+    "redis": ("7.0", "8"),
+}
+"""Package -> [lowest, highest) version the broker key layout was verified on."""
+
+
+def _version(text: str) -> tuple[int, ...]:
+    parts: list[int] = []
+    for piece in text.split("."):
+        digits = "".join(itertools.takewhile(str.isdigit, piece))
+        if not digits:
+            break
+        parts.append(int(digits))
+    return tuple(parts)
+
+
+def unverified_layout_versions() -> list[str]:
+    """Installed packages outside ``LAYOUT_VERIFIED``, as readable lines (empty when all are inside)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    problems = []
+    for name, (low, high) in LAYOUT_VERIFIED.items():
+        try:
+            have = version(name)
+        except PackageNotFoundError:
+            problems.append(f"{name} is not installed")
+            continue
+        if not _version(low) <= _version(have) < _version(high):
+            problems.append(f"{name} {have} is outside the verified range [{low}, {high})")
+    return problems
 
 
 class CeleryExecutor(Executor):
@@ -59,6 +102,8 @@ class CeleryExecutor(Executor):
         }
         self._task_name = TASK_NAME
         self._queue = QUEUE
+        for problem in unverified_layout_versions():
+            log.warning("adoption of earlier tasks is unverified here: %s", problem)
         self._pending: dict[str, tuple[Any, list[str]]] = {}
         self.poll_step_s = poll_step_s
 
@@ -121,11 +166,11 @@ class CeleryExecutor(Executor):
         if wanted:
             client = redis.Redis.from_url(self.app.conf.broker_url)
             try:
-                # kombu keeps a queue as Redis lists (one per priority step) and the messages
-                # workers hold in the hash "unacked"; both store the message JSON.
-                keys = [self._queue] + [f"{self._queue}\x06\x16{p}" for p in (3, 6, 9)]
-                raw: list[Any] = [m for key in keys for m in cast(list, client.lrange(key, 0, -1))]
-                raw += [json.loads(v)[0] for v in cast(list, client.hvals("unacked"))]
+                # The broker's key layout: see the note at the top of this module.
+                raw: list[Any] = []
+                for key in self.queue_keys():
+                    raw.extend(cast(list, client.lrange(key, 0, -1)))
+                raw += [json.loads(v)[0] for v in cast(list, client.hvals(UNACKED_HASH))]
                 for message in raw:
                     body = json.loads(message) if isinstance(message, (bytes, str)) else message
                     task_id = body.get("headers", {}).get("id")
@@ -134,6 +179,10 @@ class CeleryExecutor(Executor):
             finally:
                 client.close()
         return known
+
+    def queue_keys(self) -> list[str]:
+        """The Redis lists that hold the queue's waiting messages, one per priority step."""
+        return [self._queue] + [f"{self._queue}{PRIORITY_SEPARATOR}{p}" for p in PRIORITY_STEPS]
 
     def poll(self, timeout: float) -> list[Outcome]:
         end = time.monotonic() + max(timeout, 0.0)

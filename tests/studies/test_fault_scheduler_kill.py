@@ -30,6 +30,15 @@ def _spec(name: str, algorithm: str) -> dict:
     return spec
 
 
+def _baseline(store, sid: int) -> dict:  # type: ignore[no-untyped-def]
+    """The stored baseline without its timing (the only field that may differ between runs)."""
+    with store.transaction() as s:
+        study = s.get(Study, sid)
+        base = dict(study.baseline or {})
+    base["evaluation"] = {k: v for k, v in base.get("evaluation", {}).items() if k != "wall_time_s"}
+    return base
+
+
 def _sequence(store, sid: int) -> list[tuple]:  # type: ignore[no-untyped-def]
     with store.transaction() as s:
         rows = s.scalars(select(Trial).where(Trial.study_id == sid).order_by(Trial.number))
@@ -91,5 +100,7 @@ def test_killed_scheduler_resumes_every_algorithm_identically(tmp_path, local_po
         a, b = _sequence(store, refs[alg]), _sequence(store, victims[alg])
         assert len(b) == N and [t[0] for t in b] == list(range(N)), alg
         assert a == b, f"{alg}: resumed sequence differs from the uninterrupted run"
+        base = _baseline(store, victims[alg])
+        assert base["evaluation"] and base == _baseline(store, refs[alg]), alg
     # Every algorithm was killed in the middle of a generation at least once.
     assert set(killed) == set(ALGORITHMS), killed
