@@ -7,7 +7,10 @@ PostgreSQL + Redis, real Celery worker processes (``hushtune worker
 Overhead per trial = (wall time of the study - pure simulation time) / trials,
 with one worker, where the pure simulation time is the sum of the simulator's
 own ``wall_time_s`` over the trials; it covers dispatch, broker, ingest,
-optimizer and database. It is measured again on a study that already holds
+optimizer and database. ``scheduler_cpu_ms_per_trial`` is the scheduler
+process's own CPU time per trial, the part of that overhead which load from
+other processes on the machine does not inflate (use it for A/B comparisons on
+a busy machine). It is measured again on a study that already holds
 100,000 stored trials (bulk-inserted with one INSERT ... SELECT).
 
 Scaling: each repetition runs the study on 1 and then 2 workers, then one and
@@ -51,7 +54,8 @@ from services.studies.scheduler import Scheduler  # noqa: E402
 from services.studies.service import create_study  # noqa: E402
 from services.studies.testing import celery_workers  # noqa: E402
 
-BROKER = "redis://127.0.0.1:6379/12"
+REDIS_DB = os.environ.get("BENCH_REDIS_DB", "12")  # another checkout's benchmark may use 12
+BROKER = f"redis://127.0.0.1:6379/{REDIS_DB}"
 N = int(os.environ.get("BENCH_N", 768))  # evaluations per measured study (12 generations of 64)
 BATCH = int(os.environ.get("BENCH_BATCH", 64))  # candidates per generation
 CHUNK = int(os.environ.get("BENCH_CHUNK", 8))  # candidates per Celery task / pool task
@@ -76,9 +80,9 @@ def _run(store: Store, executor: Any, sid: int) -> dict[str, float]:
     sched = Scheduler(store, executor, chunk_size=CHUNK, lease_ttl_s=30, batch_deadline_s=300)
     with store.transaction() as s:
         first = s.get(Study, sid).next_number  # type: ignore[union-attr]  # skip prefilled trials
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     outcome = sched.drive(sid)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
     assert outcome == "completed", outcome
     with store.transaction() as s:
         q = select(func.count(), func.sum(Trial.eval_wall_time_s)).where(
@@ -92,6 +96,9 @@ def _run(store: Store, executor: Any, sid: int) -> dict[str, float]:
         "sim_s": float(sim),
         "evals_per_s": n / wall,
         "overhead_ms_per_trial": (wall - float(sim)) / n * 1e3,
+        # The scheduler's own CPU (dispatch, polling, ingest, optimizer, database client): the
+        # part of the overhead that CPU contention from other processes does not inflate.
+        "scheduler_cpu_ms_per_trial": cpu / n * 1e3,
     }
 
 
@@ -167,7 +174,7 @@ def main() -> int:
         "mission": "training_composite",
         "algorithm": "gwo",
     }
-    subprocess.run(["redis-cli", "-n", "12", "flushdb"], capture_output=True, check=True)
+    subprocess.run(["redis-cli", "-n", REDIS_DB, "flushdb"], capture_output=True, check=True)
     with fresh_postgres_url("hushtune_bench") as url, tempfile.TemporaryDirectory() as tmp:
         store = migrated_store(url)
         runs: dict[str, dict[str, float]] = {}
@@ -200,6 +207,7 @@ def main() -> int:
                     "evals_per_s_1_worker": one["evals_per_s"],
                     "evals_per_s_2_workers": two["evals_per_s"],
                     "overhead_ms_per_trial": one["overhead_ms_per_trial"],
+                    "scheduler_cpu_ms_per_trial": one["scheduler_cpu_ms_per_trial"],
                     "scaling_efficiency": eff,
                     "pure_sim_scaling_efficiency": ceiling,
                     "scaling_efficiency_vs_machine": eff / ceiling,
@@ -242,11 +250,14 @@ def main() -> int:
     out = ROOT / "benchmarks" / "results"
     out.mkdir(parents=True, exist_ok=True)
     (out / "throughput.json").write_text(json.dumps(results, indent=2) + "\n")
-    print(f"{'run':<18}{'trials':>8}{'wall s':>9}{'sim s':>9}{'eval/s':>9}{'overhead ms/trial':>19}")
+    print(
+        f"{'run':<18}{'trials':>8}{'wall s':>9}{'sim s':>9}{'eval/s':>9}{'overhead ms/trial':>19}"
+        f"{'sched cpu ms/trial':>20}"
+    )
     for name, r in runs.items():
         print(
             f"{name:<18}{r['n']:>8.0f}{r['wall_s']:>9.2f}{r['sim_s']:>9.2f}{r['evals_per_s']:>9.2f}"
-            f"{r['overhead_ms_per_trial']:>19.3f}"
+            f"{r['overhead_ms_per_trial']:>19.3f}{r['scheduler_cpu_ms_per_trial']:>20.3f}"
         )
     for key in (
         "evals_per_s_1_worker",
@@ -258,6 +269,7 @@ def main() -> int:
         "scaling_efficiency_vs_machine",
         "scaling_efficiency_sim_normalized",
         "overhead_ms_per_trial",
+        "scheduler_cpu_ms_per_trial",
         "overhead_ms_per_trial_at_100k",
         "evals_per_s_local_executor",
         "executor",
