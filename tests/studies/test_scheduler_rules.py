@@ -270,3 +270,22 @@ def test_baseline_failure_is_stored_after_max_attempts(sqlite_store: Store) -> N
     assert base is not None and "evaluation" not in base
     assert base["error"] == "failed 2 times; last: b2" and base["seed"] == trial_seed(7, 0, "per_trial")
     assert all(t.status == "complete" for t in _trials(sqlite_store, sid))
+
+
+def test_a_study_from_before_baselines_gets_one_even_when_its_budget_is_spent(sqlite_store: Store) -> None:
+    spec = short_spec("legacy", "random", n=4, batch=2, turbulence=PER_TRIAL)
+    sid = _create(sqlite_store, spec)
+    assert Scheduler(sqlite_store, InProcessExecutor()).drive(sid) == "completed"
+    stored = _study(sqlite_store, sid).baseline
+    before = [(t.number, t.gains, t.seed, t.cost) for t in _trials(sqlite_store, sid)]
+    with sqlite_store.transaction(write=True) as s:  # as a study of an older version left it
+        study = s.get(Study, sid)
+        assert study is not None
+        study.baseline, study.status, study.finished_at = None, "running", None
+    ex = InProcessExecutor()
+    assert Scheduler(sqlite_store, ex).drive(sid) == "completed"
+    assert [k for task in ex.sent for k in task.keys] == [f"baseline:{sid}"]  # no trial is sent
+    again = _study(sqlite_store, sid).baseline
+    assert again is not None and stored is not None
+    assert {**again["evaluation"], "wall_time_s": 0} == {**stored["evaluation"], "wall_time_s": 0}
+    assert [(t.number, t.gains, t.seed, t.cost) for t in _trials(sqlite_store, sid)] == before
