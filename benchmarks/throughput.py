@@ -6,8 +6,8 @@ PostgreSQL + Redis, real Celery worker processes (``hushtune worker
 
 Overhead per trial = (wall time of the study - pure simulation time) / trials,
 with one worker, where the pure simulation time is the sum of the simulator's
-own ``wall_time_s`` over the trials; it covers dispatch, broker, ingest,
-optimizer and database. ``scheduler_cpu_ms_per_trial`` is the scheduler
+own ``wall_time_s`` over the trials (and the study's baseline flight); it
+covers dispatch, broker, ingest, optimizer and database. ``scheduler_cpu_ms_per_trial`` is the scheduler
 process's own CPU time per trial, the part of that overhead which load from
 other processes on the machine does not inflate (use it for A/B comparisons on
 a busy machine). It is measured again on a study that already holds
@@ -45,6 +45,7 @@ from sqlalchemy import func, select, text
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from services.executors.base import Executor  # noqa: E402
 from services.executors.celery_executor import CeleryExecutor  # noqa: E402
 from services.executors.local import LocalExecutor  # noqa: E402
 from services.store import Store  # noqa: E402
@@ -89,13 +90,17 @@ def _run(store: Store, executor: Any, sid: int) -> dict[str, float]:
             Trial.study_id == sid, Trial.number >= first, Trial.status == "complete"
         )
         n, sim = s.execute(q).one()
-    n = int(n)
+        baseline = (s.get(Study, sid).baseline or {}).get("evaluation") or {}  # type: ignore[union-attr]
+    n, sim = int(n), float(sim or 0.0)
+    # The study's baseline is one more flight the simulator makes per study: simulation, not overhead.
+    base_sim = float(baseline.get("wall_time_s", 0.0))
     return {
         "n": n,
         "wall_s": wall,
-        "sim_s": float(sim),
+        "sim_s": sim,
+        "baseline_sim_s": base_sim,
         "evals_per_s": n / wall,
-        "overhead_ms_per_trial": (wall - float(sim)) / n * 1e3,
+        "overhead_ms_per_trial": (wall - sim - base_sim) / n * 1e3,
         # The scheduler's own CPU (dispatch, polling, ingest, optimizer, database client): the
         # part of the overhead that CPU contention from other processes does not inflate.
         "scheduler_cpu_ms_per_trial": cpu / n * 1e3,
@@ -154,7 +159,7 @@ def _pure_sim_rate(processes: int, seconds: float = 5.0) -> float:
     return sum(float(p.communicate()[0].strip().splitlines()[-1]) for p in procs)
 
 
-def _warm(executor: CeleryExecutor | LocalExecutor, store: Store, n_workers: int) -> None:
+def _warm(executor: Executor, store: Store, n_workers: int) -> None:
     """Load the simulator (numba cache, rotor table) in every worker before measuring."""
     with store.transaction(write=True) as s:
         sid = create_study(
