@@ -77,6 +77,7 @@ def main() -> None:
 
     from api.app import create_app
     from api.settings import ApiSettings
+    from hushtune.codec import decode_array
     from services.executors.inprocess import InProcessExecutor
     from services.jobs import FlightDispatcher, queries
     from services.keys import create_key
@@ -87,7 +88,6 @@ def main() -> None:
     from sim.engine import simulate_trace
     from sim.gains import named_gains
     from sim.params import Scenario
-    from worker.codec import decode_array
 
     tmp = Path(tempfile.mkdtemp(prefix="hushtune-jobs-"))
     url = f"sqlite:///{tmp / 'jobs.db'}"

@@ -128,3 +128,11 @@ class Seeding(StrEnum):
 
     COMMON = "common"
     PER_TRIAL = "per_trial"
+
+
+# --- executor products ----------------------------------------------------------------------
+class Product(StrEnum):
+    """What a worker returns for a candidate: its evaluation, or a whole flight (trace and noise map)."""
+
+    EVALUATION = "evaluation"
+    FLIGHT = "flight"

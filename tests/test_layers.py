@@ -105,7 +105,9 @@ def violations(rule: str) -> list[tuple[str, str]]:
 def breaks(rule: str, mod: str, imp: str) -> bool:
     top = imp.split(".")[0]
     if rule == "hushtune":
-        return within(mod, "hushtune") and not (top in STDLIB or within(imp, "hushtune"))
+        # The names and the errors import nothing; the array wire format needs numpy, nothing else.
+        allowed = ("numpy",) if mod == "hushtune.codec" else ()
+        return within(mod, "hushtune") and not (top in STDLIB or top in allowed or within(imp, "hushtune"))
     if rule == "sim":
         if not within(mod, "sim"):
             return False

@@ -4,7 +4,7 @@ JSON in (scenario dict, gains, seeds), JSON out, in input order:
 
 - ``evaluation``: ``evaluate_payload`` returns ``Evaluation.to_dict()`` per candidate;
 - ``flight``: ``flight_payload`` returns ``{"evaluation", "trace", "noise_map"}`` for ONE
-  candidate (arrays in the ``worker.codec`` format; docs/contracts.md, "Flight product").
+  candidate (arrays in the ``hushtune.codec`` format; docs/contracts.md, "Flight product").
 
 Both executors call these functions (``run_payload``), so they return identical
 results for identical input. They hold no database handle.
@@ -23,13 +23,13 @@ import os
 from functools import lru_cache
 from typing import Any
 
+from hushtune.names import Product
+
 FAULT_ENV = "HUSHTUNE_FAULT_FAIL_SEEDS"
 
-EVALUATION = "evaluation"
-"""Product: the ``Evaluation.to_dict()`` of each candidate (what trials need)."""
-FLIGHT = "flight"
-"""Product: evaluation, logged trace and ground noise map of one candidate."""
-PRODUCTS: tuple[str, ...] = (EVALUATION, FLIGHT)
+EVALUATION = Product.EVALUATION
+FLIGHT = Product.FLIGHT
+PRODUCTS: tuple[str, ...] = tuple(Product)
 TRACE_FIELDS: tuple[str, ...] = (
     "t", "position", "velocity", "euler", "body_rates", "rpm", "thrust", "power", "swl_db", "wind",
     "waypoint_index",
@@ -121,7 +121,7 @@ def flight_payload(scenario: dict[str, Any], gains: list[float], seed: int) -> d
 
     Returns:
         ``{"evaluation": Evaluation.to_dict(), "trace": {field: array}, "noise_map":
-        {array fields and scalar indicators}}``, arrays encoded by ``worker.codec.encode_array``.
+        {array fields and scalar indicators}}``, arrays encoded by ``hushtune.codec.encode_array``.
         The evaluation equals ``evaluate_payload`` for the same input (``simulate_trace``'s contract).
 
     Raises:
@@ -130,19 +130,21 @@ def flight_payload(scenario: dict[str, Any], gains: list[float], seed: int) -> d
     """
     import numpy as np
 
+    from hushtune.codec import encode_array
     from sim.acoustics.noise_map import ground_noise_map
     from sim.engine import simulate_trace
-    from worker.codec import encode_array
 
     _raise_injected([seed])
     scen = _scenario(json.dumps(scenario, sort_keys=True))
     trace = simulate_trace(np.asarray(gains, dtype=np.float64), scen, int(seed))
     nmap = ground_noise_map(trace, scen.noise)
-    noise: dict[str, Any] = {name: encode_array(getattr(nmap, name)) for name in NOISE_MAP_ARRAYS}
+    noise: dict[str, Any] = {
+        name: encode_array(getattr(nmap, name), compress=True) for name in NOISE_MAP_ARRAYS
+    }
     noise.update({name: _scalar(getattr(nmap, name)) for name in NOISE_MAP_SCALARS})
     return {
         "evaluation": trace.evaluation.to_dict(),
-        "trace": {name: encode_array(getattr(trace, name)) for name in TRACE_FIELDS},
+        "trace": {name: encode_array(getattr(trace, name), compress=True) for name in TRACE_FIELDS},
         "noise_map": noise,
     }
 

@@ -33,7 +33,11 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from worker.evaluate import EVALUATION, FLIGHT, PRODUCTS
+from hushtune.names import Product
+
+EVALUATION = Product.EVALUATION
+FLIGHT = Product.FLIGHT
+PRODUCTS: tuple[str, ...] = tuple(Product)
 
 Item = tuple[str, list[float], int]
 """One candidate: (caller's key, 15 gains, seed)."""

@@ -2,7 +2,7 @@
 
 The worker computed both once (``flight`` product); here they are only decoded from the
 ``flights`` row (arrays in the ``{"dtype", "shape", "b64", "zlib": true}`` format of
-``worker.codec``) and shaped: the trace downsampled to at most ``points`` rows, the maps turned
+``hushtune.codec``) and shaped: the trace downsampled to at most ``points`` rows, the maps turned
 into rows over y with null for cells nobody heard. Nothing here simulates or writes.
 
 Errors: ``NotFoundError`` (no such evaluation), ``ConflictError`` (the evaluation, or the seed's
@@ -19,11 +19,11 @@ import numpy as np
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from hushtune.codec import decode_array
 from hushtune.errors import ConflictError, FieldError
 from hushtune.names import EvaluationStatus
 from services.jobs.queries import get_row
 from services.store.models import ControllerEvaluation, Flight
-from worker.codec import decode_array
 
 TRACE_COLUMNS: tuple[str, ...] = (
     "t", "position", "velocity", "euler", "rpm", "thrust", "power", "swl_db", "waypoint_index",

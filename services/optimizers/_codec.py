@@ -2,32 +2,20 @@
 
 Optimizer state is data, not pickles: every value `state()` returns survives
 ``json.loads(json.dumps(...))`` and decodes bit for bit. Arrays travel as
-little-endian base64 (exact and ~3x smaller than decimal lists); 128-bit
-bit-generator integers travel as hex strings so that any JSON consumer
+little-endian base64 (``hushtune.codec``, uncompressed: exact and ~3x smaller than decimal
+lists); 128-bit bit-generator integers travel as hex strings so that any JSON consumer
 (JavaScript, JSONB) keeps them exact.
 """
 
 from __future__ import annotations
 
-import base64
 from typing import Any
 
 import numpy as np
 
+from hushtune.codec import decode_array, encode_array
 
-def encode_array(a: np.ndarray) -> dict[str, Any]:
-    """Encode an array as ``{"dtype", "shape", "b64"}`` (little-endian, C order)."""
-    a = np.asarray(a)
-    dt = a.dtype.newbyteorder("<") if a.dtype.byteorder not in ("|", "<", "=") else a.dtype
-    data = np.ascontiguousarray(a, dtype=dt).tobytes()
-    return {"dtype": np.dtype(dt).str, "shape": list(a.shape), "b64": base64.b64encode(data).decode("ascii")}
-
-
-def decode_array(d: dict[str, Any]) -> np.ndarray:
-    """Inverse of `encode_array`; returns a writable native-order copy."""
-    raw = base64.b64decode(d["b64"])
-    a = np.frombuffer(raw, dtype=np.dtype(d["dtype"])).reshape(d["shape"])
-    return a.astype(a.dtype.newbyteorder("="), copy=True)
+__all__ = ["decode_array", "encode_array"]
 
 
 def _hexify(obj: Any) -> Any:

@@ -127,10 +127,10 @@ def test_evaluation_results_equal_the_direct_payload_bit_for_bit(kind: Kind) -> 
 
 
 def test_flight_results_carry_the_exact_trace_and_noise_map(kind: Kind) -> None:
+    from hushtune.codec import decode_array
     from sim.acoustics.noise_map import ground_noise_map
     from sim.engine import simulate_trace
     from sim.params import Scenario
-    from worker.codec import decode_array
     from worker.evaluate import NOISE_MAP_ARRAYS, NOISE_MAP_SCALARS, TRACE_FIELDS, evaluate_payload
 
     items = _items(2, prefix="flight")
