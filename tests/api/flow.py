@@ -27,9 +27,6 @@ from services.studies.scheduler import Scheduler
 
 API = "/api/v1"
 BUDGET = 16
-SCHEDULER_STORES_BASELINE = False
-"""TODO(lead): True once the scheduler writes ``studies.baseline`` when a study first runs (branch
-wt-sched); until then a study run here has no stored baseline and `/best` says so."""
 SPEC = {
     "name": "flow",
     "algorithm": "gwo",
@@ -116,13 +113,10 @@ def run_flow(http: httpx.Client, store: Store, owner: dict[str, str], reader: di
     assert best["cost"] == min(costs) == final["progress"]["best_cost"]
     total = next(t for t in best["terms"] if t["term"] == "total")
     assert total["best"] == best["cost"]
-    if SCHEDULER_STORES_BASELINE:
-        assert best["baseline_status"] == "evaluated"
-        assert best["baseline"] == "warm_start" and best["baseline_gains"]["kp_att"] == 20.0
-        assert total["baseline"] == best["baseline_cost"] > 0
-        assert math.isclose(total["change_pct"], 100 * (best["cost"] - total["baseline"]) / total["baseline"])
-    else:
-        assert best["baseline_status"] == "not_evaluated" and total["baseline"] is None
+    assert best["baseline_status"] == "evaluated"
+    assert best["baseline"] == "warm_start" and best["baseline_gains"]["kp_att"] == 20.0
+    assert total["baseline"] == best["baseline_cost"] > 0
+    assert math.isclose(total["change_pct"], 100 * (best["cost"] - total["baseline"]) / total["baseline"])
     assert math.isclose(
         sum(t["best"] for t in best["terms"] if t["term"] != "total"), best["cost"], rel_tol=1e-9
     )

@@ -23,7 +23,6 @@ from services.cli import main
 from services.cli.tune import report_data
 from services.store.db import Store
 from tests.api.conftest import MINIMAL_SPEC, Keys
-from tests.api.flow import SCHEDULER_STORES_BASELINE
 from tests.api.helpers import add_trials, store_baseline
 
 API = "/api/v1"
@@ -85,11 +84,6 @@ def test_cli_and_api_print_the_same_best_and_baseline(
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    not SCHEDULER_STORES_BASELINE,
-    reason="needs the scheduler of branch wt-sched, which stores studies.baseline when a study first runs",
-    strict=True,
-)
 def test_per_trial_seeding_baseline_is_equal_and_constant_from_first_trial_to_end(
     client: TestClient, store: Store, keys: Keys, db_url: str, tmp_path: Path
 ) -> None:
