@@ -17,6 +17,7 @@ from pathlib import Path
 import numba as nb
 import numpy as np
 
+from sim._jit import njit
 from sim._layout import (
     ABORT_ALTITUDE,
     ABORT_ATTITUDE,
@@ -118,7 +119,8 @@ from sim._layout import (
 )
 from sim.controller import cascade
 from sim.dynamics import WORK_ROWS, advance
-from sim.mixer import bilinear, mix
+from sim.interp import bilinear
+from sim.mixer import mix
 from sim.turbulence import dryden_init, dryden_step
 
 #: Modules whose njit functions this kernel (and ``controller``) call. Numba's disk cache keys a
@@ -154,7 +156,7 @@ LN10_OVER_10 = math.log(10.0) / 10.0
 HALF_PI = 0.5 * math.pi
 
 
-@nb.njit(cache=True)
+@njit
 def _overshoot(ov: np.ndarray, j: int, x: np.ndarray, wps: np.ndarray, seg_u: np.ndarray,
                seg_c: np.ndarray) -> None:
     """Excess of the position past waypoint ``j`` along its approach direction (Table 3, C_os).
@@ -174,7 +176,7 @@ def _overshoot(ov: np.ndarray, j: int, x: np.ndarray, wps: np.ndarray, seg_u: np
         ov[j] = e
 
 
-@nb.njit(cache=True)
+@njit
 def simulate_one(g: np.ndarray, noise: np.ndarray, wps: np.ndarray, seg_u: np.ndarray, seg_c: np.ndarray,
                  start: np.ndarray, vp: np.ndarray, cp: np.ndarray, sp: np.ndarray,
                  rot_t: np.ndarray, rot_q: np.ndarray, rot_rpm_step: float, rot_v_step: float,
@@ -440,7 +442,7 @@ def simulate_one(g: np.ndarray, noise: np.ndarray, wps: np.ndarray, seg_u: np.nd
     return abort
 
 
-@nb.njit(parallel=True, cache=True)
+@njit(parallel=True)
 def run_batch(gains: np.ndarray, noise: np.ndarray, wps: np.ndarray, seg_u: np.ndarray, seg_c: np.ndarray,
               start: np.ndarray, vp: np.ndarray, cp: np.ndarray, sp: np.ndarray,
               rot_t: np.ndarray, rot_q: np.ndarray, rot_rpm_step: float, rot_v_step: float,

@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
+from sim._jit import njit
 from sim._layout import (
     CP_DFILT_ALPHA,
     CP_FF_CAP,
@@ -61,10 +61,10 @@ from sim._layout import (
     Y,
     Z,
 )
-from sim.dynamics import wrap_angle
+from sim.interp import wrap_angle
 
 
-@nb.njit(cache=True)
+@njit
 def _derivative(ps: np.ndarray, j: int, meas: float, dt: float, alpha: float, wrap: bool) -> float:
     """Filtered -d(measurement)/dt; zero on the first call (no kick)."""
     if ps[j, PS_INIT] == 0.0:
@@ -80,7 +80,7 @@ def _derivative(ps: np.ndarray, j: int, meas: float, dt: float, alpha: float, wr
     return d
 
 
-@nb.njit(cache=True)
+@njit
 def _integral_candidate(ps: np.ndarray, j: int, e: float, ki: float, ilim: float, dt: float) -> float:
     """Integral after this step's error, clamped so that |ki * I| <= ilim."""
     if ki <= 0.0:
@@ -94,7 +94,7 @@ def _integral_candidate(ps: np.ndarray, j: int, e: float, ki: float, ilim: float
     return i_new
 
 
-@nb.njit(cache=True)
+@njit
 def pid(ps: np.ndarray, j: int, e: float, meas: float, kp: float, ki: float, kd: float,
         lo: float, hi: float, ilim: float, dt: float, alpha: float, wrap: bool) -> float:
     """One PID update with conditional integration; returns the output saturated to [lo, hi].
@@ -125,7 +125,7 @@ def pid(ps: np.ndarray, j: int, e: float, meas: float, kp: float, ki: float, kd:
     return out
 
 
-@nb.njit(cache=True)
+@njit
 def cascade(x: np.ndarray, tx: float, ty: float, tz: float, vmax_h: float, g: np.ndarray,
             cp: np.ndarray, vp: np.ndarray, ps: np.ndarray, dt: float, cmd: np.ndarray) -> None:
     """Compute ``cmd[4] = (u1 thrust [N], u2, u3, u4 moments [N m])`` for one control step.

@@ -17,9 +17,9 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
+from sim._jit import njit
 from sim._layout import (
     N_STATE,
     PITCH,
@@ -55,12 +55,13 @@ from sim._layout import (
     Y,
     Z,
 )
+from sim.interp import wrap_angle
 
 #: Rows of the RK4 scratch array ``work[WORK_ROWS, 12]``: k1..k4, stage state, stage trig, trig.
 WORK_ROWS = 7
 
 
-@nb.njit(cache=True)
+@njit
 def rhs_trig(x: np.ndarray, sphi: float, cphi: float, sth: float, cth: float, spsi: float, cpsi: float,
              u: np.ndarray, vp: np.ndarray, dx: np.ndarray) -> None:
     """Time derivative of the state into ``dx[12]`` (Eq. 1-4, 9-11), given sin/cos of the Euler angles."""
@@ -94,14 +95,14 @@ def rhs_trig(x: np.ndarray, sphi: float, cphi: float, sth: float, cth: float, sp
     dx[R] = (u[U_MZ] - vp[VP_CAZ] * abs(r) * r - (iy - ix) * p * q) * (1.0 / iz)
 
 
-@nb.njit(cache=True)
+@njit
 def rhs(x: np.ndarray, u: np.ndarray, vp: np.ndarray, dx: np.ndarray) -> None:
     """Time derivative of the state, written into ``dx[12]`` (Eq. 1-4, 9-11)."""
     rhs_trig(x, math.sin(x[ROLL]), math.cos(x[ROLL]), math.sin(x[PITCH]), math.cos(x[PITCH]),
              math.sin(x[YAW]), math.cos(x[YAW]), u, vp, dx)
 
 
-@nb.njit(cache=True)
+@njit
 def _shift(trig: np.ndarray, i: int, a0: float, a1: float, out: np.ndarray) -> None:
     """sin/cos of ``a1`` from those of a nearby ``a0`` (``trig[2i], trig[2i+1]``) into ``out[2i:2i+2]``.
 
@@ -124,7 +125,7 @@ def _shift(trig: np.ndarray, i: int, a0: float, a1: float, out: np.ndarray) -> N
         out[2 * i + 1] = math.cos(a1)
 
 
-@nb.njit(cache=True)
+@njit
 def _stage(x: np.ndarray, trig: np.ndarray, xs: np.ndarray, ts: np.ndarray, u: np.ndarray, vp: np.ndarray,
            k: np.ndarray) -> None:
     _shift(trig, 0, x[ROLL], xs[ROLL], ts)
@@ -133,7 +134,7 @@ def _stage(x: np.ndarray, trig: np.ndarray, xs: np.ndarray, ts: np.ndarray, u: n
     rhs_trig(xs, ts[0], ts[1], ts[2], ts[3], ts[4], ts[5], u, vp, k)
 
 
-@nb.njit(cache=True)
+@njit
 def rk4_step_trig(x: np.ndarray, trig: np.ndarray, u: np.ndarray, vp: np.ndarray, h: float,
                   work: np.ndarray) -> None:
     """RK4 step (Appendix C, Eq. C.1-C.5) that also carries ``trig[6]`` = sin/cos of x's Euler angles.
@@ -171,7 +172,7 @@ def rk4_step_trig(x: np.ndarray, trig: np.ndarray, u: np.ndarray, vp: np.ndarray
         trig[i] = ts[i]
 
 
-@nb.njit(cache=True)
+@njit
 def rk4_step(x: np.ndarray, u: np.ndarray, vp: np.ndarray, h: float, work: np.ndarray) -> None:
     """Advance ``x`` in place by one RK4 step of ``h`` seconds (Appendix C, Eq. C.1-C.5).
 
@@ -187,7 +188,7 @@ def rk4_step(x: np.ndarray, u: np.ndarray, vp: np.ndarray, h: float, work: np.nd
     rk4_step_trig(x, trig, u, vp, h, work)
 
 
-@nb.njit(cache=True)
+@njit
 def _trig_of(x: np.ndarray, trig: np.ndarray) -> None:
     trig[0] = math.sin(x[ROLL])
     trig[1] = math.cos(x[ROLL])
@@ -197,13 +198,7 @@ def _trig_of(x: np.ndarray, trig: np.ndarray) -> None:
     trig[5] = math.cos(x[YAW])
 
 
-@nb.njit(cache=True)
-def wrap_angle(a: float) -> float:
-    """Wrap an angle to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
-@nb.njit(cache=True)
+@njit
 def advance(x: np.ndarray, u: np.ndarray, vp: np.ndarray, dt: float, substeps: int, work: np.ndarray) -> None:
     """One control step: ``substeps`` RK4 steps of ``dt / substeps`` with ground contact, then wrap.
 

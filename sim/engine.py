@@ -110,7 +110,8 @@ from sim._layout import (
 from sim._swl_source import swl_arrays
 from sim.cost import TERM_NAMES, combine, shape_raw
 from sim.gains import N_GAINS
-from sim.mixer import bilinear, invert_thrust
+from sim.interp import bilinear
+from sim.mixer import invert_thrust
 from sim.params import KNOT_M_S, Scenario
 
 #: Numba's default "workqueue" threading layer aborts the process if two threads launch a parallel

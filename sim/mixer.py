@@ -21,37 +21,13 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
-
-@nb.njit(cache=True)
-def bilinear(values: np.ndarray, x: float, x_step: float, y: float, y_step: float) -> float:
-    """Bilinear value of ``values[nx, ny]`` on uniform grids from 0, clamped to the edges."""
-    nx, ny = values.shape
-    fx = x / x_step
-    fy = y / y_step
-    if fx < 0.0:
-        fx = 0.0
-    elif fx > nx - 1.0:
-        fx = nx - 1.0
-    if fy < 0.0:
-        fy = 0.0
-    elif fy > ny - 1.0:
-        fy = ny - 1.0
-    i = int(fx)
-    if i > nx - 2:
-        i = nx - 2
-    j = int(fy)
-    if j > ny - 2:
-        j = ny - 2
-    wx = fx - i
-    wy = fy - j
-    return ((values[i, j] * (1.0 - wx) + values[i + 1, j] * wx) * (1.0 - wy)
-            + (values[i, j + 1] * (1.0 - wx) + values[i + 1, j + 1] * wx) * wy)
+from sim._jit import njit
+from sim.interp import bilinear, cell, clamp_index, lerp
 
 
-@nb.njit(cache=True)
+@njit
 def invert_thrust(thrust_tab: np.ndarray, rpm_step: float, v_step: float, v_inf: float,
                   target: float, rpm_max: float) -> float:
     """RPM at which the table gives ``target`` thrust at inflow ``v_inf`` (exact inverse of bilinear).
@@ -61,37 +37,29 @@ def invert_thrust(thrust_tab: np.ndarray, rpm_step: float, v_step: float, v_inf:
     The result is clipped to [0, rpm_max]; thrust is assumed non-decreasing in RPM.
     """
     n_r, n_v = thrust_tab.shape
-    fy = v_inf / v_step
-    if fy < 0.0:
-        fy = 0.0
-    elif fy > n_v - 1.0:
-        fy = n_v - 1.0
-    j = int(fy)
-    if j > n_v - 2:
-        j = n_v - 2
-    wy = fy - j
+    j, wy = cell(clamp_index(v_inf / v_step, n_v), n_v)
     kmax = math.ceil(rpm_max / rpm_step - 1e-9)
     if kmax > n_r - 1:
         kmax = n_r - 1
-    t_lo = thrust_tab[0, j] * (1.0 - wy) + thrust_tab[0, j + 1] * wy
+    t_lo = lerp(thrust_tab[0, j], thrust_tab[0, j + 1], wy)
     if target <= t_lo:
         return 0.0
-    t_hi = thrust_tab[kmax, j] * (1.0 - wy) + thrust_tab[kmax, j + 1] * wy
+    t_hi = lerp(thrust_tab[kmax, j], thrust_tab[kmax, j + 1], wy)
     if target >= t_hi:
         return min(kmax * rpm_step, rpm_max)
     # T ~ rpm^2: start next to the answer and walk (one or two rows), instead of bisecting
     k = int(kmax * math.sqrt((target - t_lo) / (t_hi - t_lo)))
     if k > kmax - 1:
         k = kmax - 1
-    t_k = thrust_tab[k, j] * (1.0 - wy) + thrust_tab[k, j + 1] * wy
+    t_k = lerp(thrust_tab[k, j], thrust_tab[k, j + 1], wy)
     while k > 0 and t_k > target:
         k -= 1
-        t_k = thrust_tab[k, j] * (1.0 - wy) + thrust_tab[k, j + 1] * wy
-    t_n = thrust_tab[k + 1, j] * (1.0 - wy) + thrust_tab[k + 1, j + 1] * wy
+        t_k = lerp(thrust_tab[k, j], thrust_tab[k, j + 1], wy)
+    t_n = lerp(thrust_tab[k + 1, j], thrust_tab[k + 1, j + 1], wy)
     while k < kmax - 1 and t_n <= target:
         k += 1
         t_k = t_n
-        t_n = thrust_tab[k + 1, j] * (1.0 - wy) + thrust_tab[k + 1, j + 1] * wy
+        t_n = lerp(thrust_tab[k + 1, j], thrust_tab[k + 1, j + 1], wy)
     lo = k
     t_lo = t_k
     t_hi = t_n
@@ -99,7 +67,7 @@ def invert_thrust(thrust_tab: np.ndarray, rpm_step: float, v_step: float, v_inf:
     return min(rpm, rpm_max)
 
 
-@nb.njit(cache=True)
+@njit
 def mix(u1: float, u2: float, u3: float, u4: float, arm: float, kappa: float, thrust_tab: np.ndarray,
         rpm_step: float, v_step: float, v_inf: float, rpm_max: float, rpm_out: np.ndarray) -> None:
     """Allocate (u1 [N], u2, u3, u4 [N m]) to rotor speeds ``rpm_out[4]`` [RPM].

@@ -28,9 +28,9 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
+from sim._jit import njit
 from sim._layout import TS_U, TS_V1, TS_V2, TS_W1, TS_W2
 
 FOOT_M = 0.3048
@@ -38,7 +38,7 @@ KNOT_M_S = 0.514444
 SQRT3 = math.sqrt(3.0)
 
 
-@nb.njit(cache=True)
+@njit
 def dryden_scales(altitude_m: float, w20_m_s: float, min_alt_ft: float) -> tuple[float, float, float, float]:
     """``(sigma_uv [m/s], sigma_w [m/s], L_uv [m], L_w [m])`` at an altitude (MIL-F-8785C low altitude)."""
     h = altitude_m / FOOT_M
@@ -54,7 +54,7 @@ def dryden_scales(altitude_m: float, w20_m_s: float, min_alt_ft: float) -> tuple
     return sigma_u, sigma_w, l_u, l_w
 
 
-@nb.njit(cache=True)
+@njit
 def dryden_init(ts: np.ndarray, n: np.ndarray) -> None:
     """Draw the filter state from its stationary distribution using the draws ``n[5]``."""
     ts[TS_U] = n[0]
@@ -65,7 +65,7 @@ def dryden_init(ts: np.ndarray, n: np.ndarray) -> None:
     ts[TS_W2] = 0.5 * n[3] + 0.5 * n[4]
 
 
-@nb.njit(cache=True)
+@njit
 def _second_order_step(ts: np.ndarray, i1: int, i2: int, a: float, dt: float, n1: float, n2: float) -> None:
     """Exact step of x1' = -a x1 + sqrt(2a) w, x2' = a (x1 - x2) (stationary cov [[1, .5], [.5, .5]])."""
     ah = a * dt
@@ -85,7 +85,7 @@ def _second_order_step(ts: np.ndarray, i1: int, i2: int, a: float, dt: float, n1
     ts[i2] = e * (ah * x1 + x2) + l21 * n1 + l22 * n2
 
 
-@nb.njit(cache=True)
+@njit
 def dryden_step(ts: np.ndarray, n: np.ndarray, altitude_m: float, airspeed_m_s: float, w20_m_s: float,
                 min_alt_ft: float, dt: float, wind: np.ndarray) -> None:
     """Advance the three filters by ``dt`` with draws ``n[5]``; write the gust ``wind[3]`` [m/s]."""
@@ -99,7 +99,7 @@ def dryden_step(ts: np.ndarray, n: np.ndarray, altitude_m: float, airspeed_m_s: 
     dryden_output(ts, sigma_u, sigma_w, wind)
 
 
-@nb.njit(cache=True)
+@njit
 def dryden_output(ts: np.ndarray, sigma_u: float, sigma_w: float, wind: np.ndarray) -> None:
     """Gust components from the normalized filter state."""
     c = 1.0 / math.sqrt(2.0)
@@ -125,7 +125,7 @@ def dryden_series(n_steps: int, dt: float, altitude_m: float, airspeed_m_s: floa
     return out
 
 
-@nb.njit(cache=True)
+@njit
 def _series(n: np.ndarray, dt: float, h: float, v: float, w20: float, min_alt_ft: float,
             out: np.ndarray) -> None:
     ts = np.zeros(5)

@@ -29,9 +29,9 @@ import math
 from dataclasses import dataclass, field
 from functools import cache
 
-import numba as nb
 import numpy as np
 
+from sim._jit import njit
 from sim.acoustics.bands import band_frequencies, power_sum_db
 from sim.acoustics.data import load_emission_data
 from sim.acoustics.emission import (
@@ -43,6 +43,7 @@ from sim.acoustics.emission import (
     load_dnn,
     rpm_law_db,
 )
+from sim.interp import bilinear
 
 ZETA_STEP = math.pi / 180.0
 """Angle step of the broadband table [rad] (1 degree; 181 points over [0, pi])."""
@@ -152,35 +153,30 @@ class SwlTable:
         return power_sum_db(per_rotor, axis=-1)
 
 
-@nb.njit(cache=True)
+@njit
 def swl_bilinear(level_db: np.ndarray, zeta_step: float, rpm_step: float, zeta: float, rpm: float) -> float:
     """Bilinear value of ``level_db[n_zeta, n_rpm]`` at (zeta, rpm), clamped to the grid edges."""
-    nz, nr = level_db.shape
-    fz = min(max(zeta / zeta_step, 0.0), nz - 1.0)
-    fr = min(max(rpm / rpm_step, 0.0), nr - 1.0)
-    i = min(int(fz), nz - 2)
-    j = min(int(fr), nr - 2)
-    tz = fz - i
-    tr = fr - j
-    return ((level_db[i, j] * (1.0 - tr) + level_db[i, j + 1] * tr) * (1.0 - tz)
-            + (level_db[i + 1, j] * (1.0 - tr) + level_db[i + 1, j + 1] * tr) * tz)
+    # blended along RPM first (the table's axis 1), hence the transpose (sim.interp, Notes)
+    return bilinear(level_db.T, rpm, rpm_step, zeta, zeta_step)
 
 
-@nb.njit(cache=True)
+@njit
 def source_swl_step(level_db: np.ndarray, zeta_step: float, rpm_step: float, zeta: float,
                     rpm: np.ndarray) -> float:
     """One control step's vehicle SWL [dB]: 4 bilinear lookups power-summed (contracts.md)."""
+    by_rpm = level_db.T
     p = 0.0
     for i in range(rpm.shape[0]):
-        p += math.exp(LN10_OVER_10 * swl_bilinear(level_db, zeta_step, rpm_step, zeta, rpm[i]))
+        p += math.exp(LN10_OVER_10 * bilinear(by_rpm, rpm[i], rpm_step, zeta, zeta_step))
     return 10.0 * math.log10(p)
 
 
-@nb.njit(cache=True)
+@njit
 def _bilinear_many(level_db: np.ndarray, zeta_step: float, rpm_step: float, zeta: np.ndarray,
                    rpm: np.ndarray, out: np.ndarray) -> None:
+    by_rpm = level_db.T
     for k in range(zeta.shape[0]):
-        out[k] = swl_bilinear(level_db, zeta_step, rpm_step, zeta[k], rpm[k])
+        out[k] = bilinear(by_rpm, rpm[k], rpm_step, zeta[k], zeta_step)
 
 
 def build_swl_table(model: DnnEmission, zeta_step: float = ZETA_STEP, rpm_step: float = RPM_STEP,

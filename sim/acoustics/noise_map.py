@@ -26,9 +26,9 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-import numba as nb
 import numpy as np
 
+from sim._jit import njit
 from sim.acoustics.absorption import absorption_db_per_m
 from sim.acoustics.bands import band_a_weighting_db
 from sim.acoustics.inloop import SwlTable, default_swl_table
@@ -40,6 +40,7 @@ from sim.acoustics.propagation import (
     directivity_index_db,
     ground_grid,
 )
+from sim.interp import bilinear_at
 
 D_STEP_M = 0.25
 """Distance step of the (zeta, d) energy tables [m] (absorption changes < 0.04 dB per step)."""
@@ -97,18 +98,7 @@ def received_energy_tables(table: SwlTable, d_max_m: float, temp_c: float, rel_h
     return src @ att.T, (src * a_w) @ att.T
 
 
-@nb.njit(cache=True)
-def _lookup(tab: np.ndarray, fz: float, fd: float) -> float:
-    nz, nd = tab.shape
-    i = min(int(fz), nz - 2)
-    j = min(int(fd), nd - 2)
-    tz = fz - i
-    td = fd - j
-    return ((tab[i, j] * (1.0 - td) + tab[i, j + 1] * td) * (1.0 - tz)
-            + (tab[i + 1, j] * (1.0 - td) + tab[i + 1, j + 1] * td) * tz)
-
-
-@nb.njit(cache=True)
+@njit
 def _map_kernel(pos: np.ndarray, down: np.ndarray, gain: np.ndarray, gx: np.ndarray, gy: np.ndarray,
                 cell: float,
                 radius: float, e_z: np.ndarray, e_a: np.ndarray, zeta_step: float, d_step: float,
@@ -121,6 +111,9 @@ def _map_kernel(pos: np.ndarray, down: np.ndarray, gain: np.ndarray, gx: np.ndar
     y0 = gy[0] - 0.5 * cell
     r2 = radius * radius
     four_pi = 4.0 * math.pi
+    # the tables are blended along d first (their axis 1), hence the transposes (sim.interp, Notes)
+    e_z_by_d = e_z.T
+    e_a_by_d = e_a.T
     for k in range(n):
         sx, sy, sz = pos[k, 0], pos[k, 1], pos[k, 2]
         ax, ay, az = down[k, 0], down[k, 1], down[k, 2]
@@ -147,8 +140,8 @@ def _map_kernel(pos: np.ndarray, down: np.ndarray, gain: np.ndarray, gx: np.ndar
                 fz = math.acos(c) / zeta_step
                 fd = d / d_step
                 scale = gain[k] / (four_pi * d * d)
-                ez = scale * _lookup(e_z, fz, fd)
-                ea = scale * _lookup(e_a, fz, fd)
+                ez = scale * bilinear_at(e_z_by_d, fd, fz)
+                ea = scale * bilinear_at(e_a_by_d, fd, fz)
                 sum_z[i, j] += ez
                 sum_a[i, j] += ea
                 if ez > max_z[i, j]:

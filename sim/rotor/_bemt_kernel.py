@@ -21,8 +21,10 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
+
+from sim._jit import njit
+from sim.interp import lerp, wrapped_cell
 
 _EPS_PHI = 1e-6
 _N_SCAN = 40
@@ -30,28 +32,20 @@ _BRENT_TOL = 1e-13
 _BRENT_MAXITER = 100
 
 
-@nb.njit(cache=True)
+@njit
 def _polar(cl_tab, cd_tab, af0, af1, waf, alpha0, dalpha, alpha):
     """Cl, Cd blended between two airfoils (weight waf on af1) at alpha [rad]."""
-    a = (alpha + math.pi) % (2.0 * math.pi) - math.pi
-    x = (a - alpha0) / dalpha
-    i = math.floor(x)
-    n = cl_tab.shape[1]
-    if i < 0:
-        i = 0
-    if i > n - 2:
-        i = n - 2
-    w = x - i
-    cl0 = cl_tab[af0, i] * (1.0 - w) + cl_tab[af0, i + 1] * w
-    cd0 = cd_tab[af0, i] * (1.0 - w) + cd_tab[af0, i + 1] * w
+    i, w = wrapped_cell(alpha, alpha0, dalpha, cl_tab.shape[1])
+    cl0 = lerp(cl_tab[af0, i], cl_tab[af0, i + 1], w)
+    cd0 = lerp(cd_tab[af0, i], cd_tab[af0, i + 1], w)
     if waf == 0.0:
         return cl0, cd0
-    cl1 = cl_tab[af1, i] * (1.0 - w) + cl_tab[af1, i + 1] * w
-    cd1 = cd_tab[af1, i] * (1.0 - w) + cd_tab[af1, i + 1] * w
-    return cl0 * (1.0 - waf) + cl1 * waf, cd0 * (1.0 - waf) + cd1 * waf
+    cl1 = lerp(cl_tab[af1, i], cl_tab[af1, i + 1], w)
+    cd1 = lerp(cd_tab[af1, i], cd_tab[af1, i + 1], w)
+    return lerp(cl0, cl1, waf), lerp(cd0, cd1, waf)
 
 
-@nb.njit(cache=True)
+@njit
 def _section(phi, lam, r, chord, theta, af0, af1, waf, cl_tab, cd_tab, alpha0, dalpha, B, R, Rhub):
     """Residual and the section quantities at inflow angle phi.
 
@@ -88,7 +82,7 @@ def _section(phi, lam, r, chord, theta, af0, af1, waf, cl_tab, cd_tab, alpha0, d
     return res, cn, ct, inv_1pa, kp
 
 
-@nb.njit(cache=True)
+@njit
 def _brent(lo, hi, flo, fhi, lam, r, chord, theta, af0, af1, waf, cl_tab, cd_tab, alpha0, dalpha, B, R, Rhub):
     """Brent's method on a bracket [lo, hi] with f(lo) f(hi) < 0; returns the root."""
     a, b, fa, fb = lo, hi, flo, fhi
@@ -131,7 +125,7 @@ def _brent(lo, hi, flo, fhi, lam, r, chord, theta, af0, af1, waf, cl_tab, cd_tab
     return b
 
 
-@nb.njit(cache=True)
+@njit
 def _solve_phi(lam, r, chord, theta, af0, af1, waf, cl_tab, cd_tab, alpha0, dalpha, B, R, Rhub):
     """Inflow angle of one annulus: the first sign change of R scanning up from phi = 0+.
 
@@ -165,7 +159,7 @@ def _solve_phi(lam, r, chord, theta, af0, af1, waf, cl_tab, cd_tab, alpha0, dalp
     return False, 0.0
 
 
-@nb.njit(cache=True)
+@njit
 def bemt_forces_kernel(
     rpm, v_inf, r, dr, chord, theta, af0, af1, waf, cl_tab, cd_tab, alpha0, dalpha, B, R, Rhub, rho,
     thrust, torque, n_failed,

@@ -15,10 +15,11 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-import numba as nb
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
+from sim._jit import njit
+from sim.interp import lerp, wrapped_cell
 from sim.rotor.geometry import ASSETS
 
 AIRFOIL_DIR = ASSETS / "airfoils"
@@ -116,16 +117,8 @@ def load_polars(names: tuple[str, ...] = ("NACA_4412", "GOE_450", "GOE_408")) ->
     return PolarTable(tuple(names), -math.pi, math.radians(_STEP_DEG), cl, cd)
 
 
-@nb.njit(cache=True)
+@njit
 def _lookup(cl: np.ndarray, cd: np.ndarray, alpha0: float, dalpha: float, alpha: float) -> tuple:
     """Linear lookup on the uniform grid; alpha [rad] is wrapped into [-pi, pi)."""
-    a = (alpha + math.pi) % (2.0 * math.pi) - math.pi
-    x = (a - alpha0) / dalpha
-    i = math.floor(x)
-    n = cl.shape[0]
-    if i < 0:
-        i = 0
-    if i > n - 2:
-        i = n - 2
-    w = x - i
-    return cl[i] * (1.0 - w) + cl[i + 1] * w, cd[i] * (1.0 - w) + cd[i + 1] * w
+    i, w = wrapped_cell(alpha, alpha0, dalpha, cl.shape[0])
+    return lerp(cl[i], cl[i + 1], w), lerp(cd[i], cd[i + 1], w)

@@ -24,9 +24,9 @@ import math
 from functools import lru_cache
 from pathlib import Path
 
-import numba as nb
 import numpy as np
 
+from sim._jit import njit
 from sim.rotor._types import Forces, Operand
 from sim.rotor.bemt import RPM_TO_RAD_S, coefficients
 from sim.rotor.geometry import ASSETS
@@ -46,7 +46,7 @@ _ERRORS = {
 }
 
 
-@nb.njit(cache=True)
+@njit
 def _check(rpm, v_inf, rpm_max, v_max):
     """Error code of the first bad input (0 = all fine); kept out of the fastmath kernel."""
     for k in range(rpm.shape[0]):
@@ -66,7 +66,7 @@ def _check(rpm, v_inf, rpm_max, v_max):
     return 0
 
 
-@nb.njit(cache=True, fastmath=_FASTMATH)
+@njit(fastmath=_FASTMATH)
 def _mlp(x, flat, sizes, act, out):
     """MLP forward pass, feature-major: x[2, m] -> out[2, m]; ping-pong buffers, contiguous over points.
 
@@ -121,7 +121,7 @@ def _mlp(x, flat, sizes, act, out):
         out[1, p] = fin[1, p]
 
 
-@nb.njit(cache=True)
+@njit
 def surrogate_kernel(
     rpm, v_inf, flat, sizes, act, x_mean, x_std, y_mean, y_std, j0, rho, diameter, rpm_max, v_max,
     thrust, torque,

@@ -1,4 +1,4 @@
-"""2-D rotor table (RPM x V_inf) and its bilinear interpolator.
+"""2-D rotor table (RPM x V_inf), interpolated bilinearly (``sim.interp.bilinear``).
 
 The simulator's numba kernels receive only the table's arrays
 (docs/contracts.md, Rotor): `rpm` and `v_inf` are uniform grids starting at
@@ -12,9 +12,10 @@ import math
 from dataclasses import dataclass
 from functools import lru_cache
 
-import numba as nb
 import numpy as np
 
+from sim._jit import njit
+from sim.interp import bilinear
 from sim.rotor._types import Forces, Operand
 from sim.rotor.bemt import RPM_TO_RAD_S, check_operating_points
 
@@ -67,38 +68,12 @@ class RotorTable:
         return float(self.v_inf[1] - self.v_inf[0])
 
 
-@nb.njit(cache=True)
-def table_lookup(grid_rpm_step, grid_v_step, values, rpm, v_inf):
-    """Bilinear value of `values[n_rpm, n_v]` at one (rpm, v_inf); clamps to the grid's edges."""
-    n_r, n_v = values.shape
-    x = rpm / grid_rpm_step
-    y = v_inf / grid_v_step
-    if x < 0.0:
-        x = 0.0
-    if y < 0.0:
-        y = 0.0
-    if x > n_r - 1:
-        x = n_r - 1.0
-    if y > n_v - 1:
-        y = n_v - 1.0
-    i = min(math.floor(x), n_r - 2)
-    j = min(math.floor(y), n_v - 2)
-    wx = x - i
-    wy = y - j
-    return (
-        values[i, j] * (1.0 - wx) * (1.0 - wy)
-        + values[i + 1, j] * wx * (1.0 - wy)
-        + values[i, j + 1] * (1.0 - wx) * wy
-        + values[i + 1, j + 1] * wx * wy
-    )
-
-
-@nb.njit(cache=True)
+@njit
 def table_forces(rpm_step, v_step, thrust_tab, torque_tab, rpm, v_inf, thrust, torque):
     """Bilinear T, Q for N points (flat arrays), written into `thrust`, `torque`."""
     for k in range(rpm.shape[0]):
-        thrust[k] = table_lookup(rpm_step, v_step, thrust_tab, rpm[k], v_inf[k])
-        torque[k] = table_lookup(rpm_step, v_step, torque_tab, rpm[k], v_inf[k])
+        thrust[k] = bilinear(thrust_tab, rpm[k], rpm_step, v_inf[k], v_step)
+        torque[k] = bilinear(torque_tab, rpm[k], rpm_step, v_inf[k], v_step)
 
 
 class TableRotor:

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from sim.engine import _rotor_arrays, hover_point
-from sim.mixer import bilinear, invert_thrust, mix
+from sim.interp import bilinear
+from sim.mixer import invert_thrust, mix
 
 ARM = 0.32
 RPM_MAX = 3000.0
