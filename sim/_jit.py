@@ -1,10 +1,126 @@
-"""The one numba decorator of sim/ (first version: numba's own per-file cache key)."""
+"""The numba decorator of sim/: machine code cached on disk, keyed on every source it can reach.
+
+Numba's disk cache (``cache=True``) keys a function on its own source file only, yet the
+machine code of every njit function it calls, from any module, is compiled into it. An
+edit of such a callee (a helper moved to a new module, an index renumbered in
+``sim._layout``) would then load the stale compiled kernel without an error.
+
+``njit`` keeps numba's own cache locations (``NUMBA_CACHE_DIR``, else ``__pycache__``
+next to the source, else the user-wide cache) and adds to each function's source stamp
+one digest of every ``.py`` file under ``sim/`` and of ``hushtune/``, the only other
+first-party package ``sim/`` imports (its shared names). Any edit there changes the
+digest: every sim kernel misses its cache once and is compiled again. Nothing is
+deleted, so processes running other checkouts or versions never load each other's code.
+
+Contract: every njit function of ``sim/`` is decorated with this ``njit`` (tested).
+
+Notes:
+    The custom stamp rides on numba's cache classes (``numba.core.caching``) and the
+    dispatcher's ``_cache`` slot; ``tests/sim/test_jit.py`` fails if a numba upgrade
+    changes either.
+"""
 
 from __future__ import annotations
 
+import hashlib
+import importlib.util
+from collections.abc import Callable, Iterable
+from functools import cache
+from pathlib import Path
+from typing import Any, ClassVar, TypeVar, overload
+
 import numba as nb
+from numba.core.caching import (
+    CompileResultCacheImpl,
+    FunctionCache,
+    InTreeCacheLocator,
+    UserProvidedCacheLocator,
+    UserWideCacheLocator,
+)
+from numba.core.dispatcher import Dispatcher
+
+_F = TypeVar("_F", bound=Callable[..., Any])
 
 
-def njit(fn=None, *, parallel=False, fastmath=False):
-    dec = nb.njit(cache=True, parallel=parallel, fastmath=fastmath)
-    return dec(fn) if fn is not None else dec
+def tree_digest(roots: Iterable[Path]) -> str:
+    """sha256 over the relative path and bytes of every ``.py`` file under ``roots``, in sorted order."""
+    h = hashlib.sha256()
+    for root in roots:
+        for path in sorted(root.rglob("*.py")):
+            h.update(f"{root.name}/{path.relative_to(root).as_posix()}\0".encode())
+            h.update(path.read_bytes())
+            h.update(b"\0")
+    return h.hexdigest()
+
+
+def source_roots() -> tuple[Path, ...]:
+    """The package directories whose sources compiled sim code can depend on: sim/ and hushtune/."""
+    spec = importlib.util.find_spec("hushtune")
+    if spec is None or spec.origin is None:
+        raise ImportError("hushtune is not importable; sim depends on its shared names")
+    return Path(__file__).resolve().parent, Path(spec.origin).resolve().parent
+
+
+@cache
+def source_digest() -> str:
+    """The digest of :func:`source_roots`, computed once per process (at the first decoration)."""
+    return tree_digest(source_roots())
+
+
+class _TreeStamp:
+    """Locator mixin: a function's source stamp is numba's (its own file) plus the tree digest."""
+
+    def get_source_stamp(self) -> tuple[Any, str]:
+        return super().get_source_stamp(), source_digest()  # type: ignore[misc]
+
+
+class _UserProvidedLocator(_TreeStamp, UserProvidedCacheLocator):  # type: ignore[misc]
+    """``NUMBA_CACHE_DIR``, when set."""
+
+
+class _InTreeLocator(_TreeStamp, InTreeCacheLocator):  # type: ignore[misc]
+    """``__pycache__`` beside the source, when writable."""
+
+
+class _UserWideLocator(_TreeStamp, UserWideCacheLocator):  # type: ignore[misc]
+    """The user-wide numba cache, for a read-only install."""
+
+
+class _CacheImpl(CompileResultCacheImpl):  # type: ignore[misc]
+    _locator_classes: ClassVar[list[type]] = [_UserProvidedLocator, _InTreeLocator, _UserWideLocator]
+
+
+class _TreeCache(FunctionCache):  # type: ignore[misc]
+    """numba's function cache with the tree-digest stamp."""
+
+    _impl_class = _CacheImpl
+
+
+@overload
+def njit(fn: _F, /) -> _F: ...
+
+
+@overload
+def njit(*, parallel: bool = False, fastmath: bool | set[str] = False) -> Callable[[_F], _F]: ...
+
+
+def njit(fn: _F | None = None, /, *, parallel: bool = False,
+         fastmath: bool | set[str] = False) -> _F | Callable[[_F], _F]:
+    """``numba.njit(cache=True, ...)`` with the cache keyed on the whole source tree.
+
+    Use as ``@njit`` or ``@njit(parallel=True)``. Under ``NUMBA_DISABLE_JIT=1`` numba returns
+    the plain Python function, which is returned unchanged.
+
+    Args:
+        fn: the function (when used without parentheses).
+        parallel: numba's ``parallel`` option (``prange`` loops).
+        fastmath: numba's ``fastmath`` flags; leave off where NaN and inf must be seen.
+    """
+
+    def decorate(f: _F) -> _F:
+        disp = nb.njit(cache=True, parallel=parallel, fastmath=fastmath)(f)
+        if isinstance(disp, Dispatcher):
+            disp._cache = _TreeCache(disp.py_func)
+        return disp  # type: ignore[no-any-return]
+
+    return decorate(fn) if fn is not None else decorate

@@ -1,24 +1,37 @@
 """Private numba kernel: the closed loop of one candidate, and the batch over candidates.
 
-Only arrays and scalars come in (packed by ``sim.engine``; layouts in
-``sim._layout``). One control step of ``dt``: mission logic and abort rules,
-Dryden gust, rotor inflow, cascade PID, mixer, rotor forces and source SWL
-from the tables (held over the step), cost accumulators, then ``substeps``
-RK4 steps of the rigid body. One abort code per candidate, set once.
+Only arrays and scalars come in: the ``ScenarioArrays`` that ``sim.engine`` packs once per
+scenario (layouts in ``sim._layout``), the gains and the gust draws. One control step of
+``dt``, stage by stage (each a small njit function below, inlined by numba):
+
+1. mission logic: waypoint switching and the end of the mission, overshoot, time-outs;
+2. Dryden gust (``sim.turbulence``), applied in this step;
+3. rotor inflow: air-relative velocity along the body z axis, clamped to the rotor table;
+4. cascade PID (``sim.controller``) and mixer (``sim.mixer``);
+5. rotor forces and source SWL from the tables, held over the step;
+6. the trace row (``simulate_trace`` only) and the cost accumulators;
+7. ``substeps`` RK4 steps of the rigid body (``sim.dynamics``), then the abort checks.
+
+One abort code per candidate, set once; the flight's terms and metrics are written at the end.
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
-import os
-from pathlib import Path
 
 import numba as nb
 import numpy as np
 
 from sim._jit import njit
 from sim._layout import (
+    A_ATTITUDE_TV,
+    A_ENERGY,
+    A_NOISE,
+    A_POWER_MAX,
+    A_PREV_THRUST,
+    A_SWL_MAX,
+    A_SWL_SUM,
+    A_THRUST_TV,
     ABORT_ALTITUDE,
     ABORT_ATTITUDE,
     ABORT_DISTANCE,
@@ -38,6 +51,7 @@ from sim._layout import (
     M_STEPS,
     M_VINF_CLAMPED,
     M_WP_REACHED,
+    N_ACC,
     N_INPUT,
     N_PID,
     N_STATE,
@@ -113,6 +127,7 @@ from sim._layout import (
     P,
     Q,
     R,
+    ScenarioArrays,
     X,
     Y,
     Z,
@@ -123,37 +138,47 @@ from sim.interp import bilinear
 from sim.mixer import mix
 from sim.turbulence import dryden_init, dryden_step
 
-#: Modules whose njit functions this kernel (and ``controller``) call. Numba's disk cache keys a
-#: function only on its own file, so an edit to a callee would otherwise leave a stale kernel.
-_DEPENDENCIES = ("_layout.py", "dynamics.py", "controller.py", "mixer.py", "turbulence.py", "_kernel.py")
-_CALLERS = ("_kernel", "controller")
-
-
-def _drop_stale_cache() -> None:
-    """Delete the cached kernel when any module it calls into has changed (best effort)."""
-    here = Path(__file__).resolve().parent
-    digest = hashlib.sha256(b"".join((here / name).read_bytes() for name in _DEPENDENCIES)).hexdigest()
-    env_dir = os.environ.get("NUMBA_CACHE_DIR")
-    cache_dirs = [here / "__pycache__"] + ([Path(env_dir)] if env_dir else [])
-    for cache_dir in cache_dirs:
-        stamp = cache_dir / "_kernel.deps.sha256"
-        try:
-            if stamp.exists() and stamp.read_text() == digest:
-                continue
-            if cache_dir.exists():
-                for caller in _CALLERS:
-                    for f in cache_dir.rglob(f"{caller}.*.nb[ic]"):
-                        f.unlink(missing_ok=True)
-                stamp.write_text(digest)
-        except OSError:
-            pass
-
-
-_drop_stale_cache()
-
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 LN10_OVER_10 = math.log(10.0) / 10.0
 HALF_PI = 0.5 * math.pi
+
+
+@njit
+def _gains_valid(g: np.ndarray) -> bool:
+    """Every gain finite and non-negative (else the flight is not flown: ``invalid_gains``)."""
+    valid = True
+    for i in range(g.shape[0]):
+        if not (g[i] >= 0.0 and g[i] < np.inf):
+            valid = False
+    return valid
+
+
+@njit
+def _flight_box(sp: np.ndarray) -> tuple[float, float, float, float, float]:
+    """``(x_min, x_max, y_min, y_max, z_max)`` [m]: the mission's box widened by the divergence margin."""
+    return (sp[SP_BOX_XMIN] - sp[SP_MARGIN], sp[SP_BOX_XMAX] + sp[SP_MARGIN],
+            sp[SP_BOX_YMIN] - sp[SP_MARGIN], sp[SP_BOX_YMAX] + sp[SP_MARGIN], sp[SP_BOX_ZMAX] + sp[SP_MARGIN])
+
+
+@njit
+def _augmentation(vp: np.ndarray) -> tuple[float, float]:
+    """Coefficients of the paper's opt-in thrust augmentation (Eq. 12-14; R1 = hub, R2 = tip)."""
+    r_hub = vp[VP_R_HUB]
+    r_tip = vp[VP_R_TIP]
+    aug_a = 0.5 * vp[VP_RHO] * 2.0 * math.pi**2 * (r_tip * r_tip - r_hub * r_hub)
+    aug_b = 0.5 * vp[VP_RHO] * 2.0 * math.pi**2 * math.log(r_tip / r_hub) if r_hub > 0.0 else 0.0
+    return aug_a, aug_b
+
+
+@njit
+def _waypoint_reached(x: np.ndarray, wps: np.ndarray, idx: int, sp: np.ndarray) -> bool:
+    """Inside the switch radius of the active waypoint, or the end radius of the last one."""
+    ddx = x[X] - wps[idx, 0]
+    ddy = x[Y] - wps[idx, 1]
+    ddz = x[Z] - wps[idx, 2]
+    dist = math.sqrt(ddx * ddx + ddy * ddy + ddz * ddz)
+    radius = sp[SP_END_R] if idx == wps.shape[0] - 1 else sp[SP_SWITCH_R]
+    return dist < radius
 
 
 @njit
@@ -177,243 +202,196 @@ def _overshoot(ov: np.ndarray, j: int, x: np.ndarray, wps: np.ndarray, seg_u: np
 
 
 @njit
-def simulate_one(g: np.ndarray, noise: np.ndarray, wps: np.ndarray, seg_u: np.ndarray, seg_c: np.ndarray,
-                 start: np.ndarray, vp: np.ndarray, cp: np.ndarray, sp: np.ndarray,
-                 rot_t: np.ndarray, rot_q: np.ndarray, rot_rpm_step: float, rot_v_step: float,
-                 swl: np.ndarray, swl_zeta_step: float, swl_rpm_step: float,
-                 terms: np.ndarray, metrics: np.ndarray, rec: np.ndarray, record: bool) -> int:
-    """Fly one candidate; fill ``terms[9]`` (raw, unweighted), ``metrics[9]``; return the abort code."""
-    dt = sp[SP_DT]
-    nsub = int(sp[SP_SUBSTEPS])
-    nmax = int(sp[SP_N_STEPS])
-    horizon = sp[SP_HORIZON]
-    n_wp = wps.shape[0]
-    rot_v_max = (rot_t.shape[1] - 1) * rot_v_step
-    rpm_max = cp[CP_RPM_MAX]
-    kappa = cp[CP_KAPPA]
-    arm = vp[VP_ARM]
-    p_exp = sp[SP_NOISE_P]
-    p_is_12 = p_exp == 12.0  # the paper's p: three multiplications instead of pow
-    turb = sp[SP_TURB_ON] > 0.0
-    augment = sp[SP_AUGMENT] > 0.0
+def _track_overshoot(ov: np.ndarray, idx: int, x: np.ndarray, sa: ScenarioArrays) -> None:
+    """Overshoot of the active waypoint and of the one just passed."""
+    _overshoot(ov, idx, x, sa.wps, sa.seg_u, sa.seg_c)
+    if idx > 0:
+        _overshoot(ov, idx - 1, x, sa.wps, sa.seg_u, sa.seg_c)
 
-    x = np.zeros(N_STATE)
-    xprev = np.zeros(N_STATE)
-    x[X] = start[0]
-    x[Y] = start[1]
-    x[Z] = start[2]
-    u = np.zeros(N_INPUT)
-    ps = np.zeros((N_PID, 4))
-    work = np.zeros((WORK_ROWS, N_STATE))
-    cmd = np.zeros(4)
-    rpm = np.zeros(4)
-    wind = np.zeros(3)
-    ts = np.zeros(5)
-    ov = np.zeros(n_wp)
 
-    abort = ABORT_NONE
-    for i in range(g.shape[0]):
-        if not (g[i] >= 0.0 and g[i] < np.inf):
-            abort = ABORT_INVALID_GAINS
-    if turb:
-        dryden_init(ts, noise[0])
+@njit
+def _timeout(t: float, moved: bool, reached: int, sp: np.ndarray) -> int:
+    """``no_movement`` or ``no_progress_first_waypoint`` once their time is up, else no abort."""
+    if t >= sp[SP_NOMOVE_T] and not moved:
+        return ABORT_NO_MOVEMENT
+    if reached == 0 and t >= sp[SP_FIRST_WP_T]:
+        return ABORT_NO_PROGRESS
+    return ABORT_NONE
 
-    idx = 0
-    reached = 0
-    done = False
-    moved = False
-    t_f = horizon
-    att_osc = 0.0
-    thr_osc = 0.0
-    energy = 0.0
-    noise_sum = 0.0
-    swl_sum = 0.0
-    swl_max = 0.0
-    p_max = 0.0
-    clamped = 0
-    prev_u1 = 0.0
-    steps = 0
-    xmin = sp[SP_BOX_XMIN] - sp[SP_MARGIN]
-    xmax = sp[SP_BOX_XMAX] + sp[SP_MARGIN]
-    ymin = sp[SP_BOX_YMIN] - sp[SP_MARGIN]
-    ymax = sp[SP_BOX_YMAX] + sp[SP_MARGIN]
-    zmax = sp[SP_BOX_ZMAX] + sp[SP_MARGIN]
-    r_hub = vp[VP_R_HUB]
-    r_tip = vp[VP_R_TIP]
-    aug_a = 0.5 * vp[VP_RHO] * 2.0 * math.pi**2 * (r_tip * r_tip - r_hub * r_hub)
-    aug_b = 0.5 * vp[VP_RHO] * 2.0 * math.pi**2 * math.log(r_tip / r_hub) if r_hub > 0.0 else 0.0
 
-    for k in range(nmax if abort == ABORT_NONE else 0):
-        t = k * dt
-        # --- mission logic: switch at switch_r, end at end_r around the last waypoint
-        ddx = x[X] - wps[idx, 0]
-        ddy = x[Y] - wps[idx, 1]
-        ddz = x[Z] - wps[idx, 2]
-        dist = math.sqrt(ddx * ddx + ddy * ddy + ddz * ddz)
-        if idx == n_wp - 1:
-            if dist < sp[SP_END_R]:
-                reached += 1
-                done = True
-                t_f = t
-                break
-        elif dist < sp[SP_SWITCH_R]:
-            reached += 1
-            idx += 1
-        _overshoot(ov, idx, x, wps, seg_u, seg_c)
-        if idx > 0:
-            _overshoot(ov, idx - 1, x, wps, seg_u, seg_c)
-        if t >= sp[SP_NOMOVE_T] and not moved:
-            abort = ABORT_NO_MOVEMENT
-            break
-        if reached == 0 and t >= sp[SP_FIRST_WP_T]:
-            abort = ABORT_NO_PROGRESS
-            break
+@njit
+def _gust(ts: np.ndarray, draws: np.ndarray, x: np.ndarray, sp: np.ndarray, dt: float,
+          wind: np.ndarray) -> None:
+    """This step's Dryden gust into ``wind[3]``, at the vehicle's altitude and (floored) speed."""
+    vair = math.sqrt(x[VX] * x[VX] + x[VY] * x[VY] + x[VZ] * x[VZ])
+    dryden_step(ts, draws, x[Z], max(vair, sp[SP_V_FLOOR]), sp[SP_W20], sp[SP_MIN_ALT_FT], dt, wind)
 
-        # --- gust for this step (applied in this step, not the next)
-        if turb:
-            vair = math.sqrt(x[VX] * x[VX] + x[VY] * x[VY] + x[VZ] * x[VZ])
-            dryden_step(ts, noise[k + 1], x[Z], max(vair, sp[SP_V_FLOOR]), sp[SP_W20],
-                        sp[SP_MIN_ALT_FT], dt, wind)
 
-        # --- rotor inflow: (v - wind) along the body z axis, clamped to the table
-        sphi = math.sin(x[ROLL])
-        cphi = math.cos(x[ROLL])
-        sth = math.sin(x[PITCH])
-        cth = math.cos(x[PITCH])
-        spsi = math.sin(x[YAW])
-        cpsi = math.cos(x[YAW])
-        bzx = cpsi * sth * cphi + spsi * sphi
-        bzy = spsi * sth * cphi - cpsi * sphi
-        bzz = cth * cphi
-        vin = (x[VX] - wind[0]) * bzx + (x[VY] - wind[1]) * bzy + (x[VZ] - wind[2]) * bzz
-        if vin < 0.0:
-            vin = 0.0
-            clamped += 1
-        elif vin > rot_v_max:
-            vin = rot_v_max
-            clamped += 1
+@njit
+def _rotor_inflow(x: np.ndarray, wind: np.ndarray, v_max: float) -> tuple[float, float, bool]:
+    """``(V_inf [m/s], cos of the tilt, clamped)``: (v - wind) along the body z axis, in [0, v_max]."""
+    sphi = math.sin(x[ROLL])
+    cphi = math.cos(x[ROLL])
+    sth = math.sin(x[PITCH])
+    cth = math.cos(x[PITCH])
+    spsi = math.sin(x[YAW])
+    cpsi = math.cos(x[YAW])
+    bzx = cpsi * sth * cphi + spsi * sphi
+    bzy = spsi * sth * cphi - cpsi * sphi
+    bzz = cth * cphi
+    vin = (x[VX] - wind[0]) * bzx + (x[VY] - wind[1]) * bzy + (x[VZ] - wind[2]) * bzz
+    if vin < 0.0:
+        return 0.0, bzz, True
+    if vin > v_max:
+        return v_max, bzz, True
+    return vin, bzz, False
 
-        # --- controller, mixer, rotor forces (held over the step)
-        cascade(x, wps[idx, 0], wps[idx, 1], wps[idx, 2], wps[idx, 3], g, cp, vp, ps, dt, cmd)
-        mix(cmd[0], cmd[1], cmd[2], cmd[3], arm, kappa, rot_t, rot_rpm_step, rot_v_step, vin, rpm_max, rpm)
-        zeta = math.acos(min(1.0, max(-1.0, bzz)))
-        t_sum = 0.0
-        yaw_m = 0.0
-        om_diff = 0.0
-        power = 0.0
-        pw = 0.0
-        t1 = 0.0
-        t2 = 0.0
-        t3 = 0.0
-        t4 = 0.0
-        for i in range(4):
-            ti = bilinear(rot_t, rpm[i], rot_rpm_step, vin, rot_v_step)
-            qi = bilinear(rot_q, rpm[i], rot_rpm_step, vin, rot_v_step)
-            wi = rpm[i] * RPM_TO_RAD_S
-            if augment:
-                # paper Eq. 12-14, opt-in (R1 = hub, R2 = tip)
-                ti += aug_a * wind[2] * wi
-                if wi > 1.0:
-                    ti += aug_b * wind[2] / wi * (wind[0] * wind[0] + wind[1] * wind[1])
-            sgn = 1.0 if (i == 0 or i == 2) else -1.0
-            yaw_m += sgn * qi
-            om_diff += sgn * wi
-            t_sum += ti
-            power += qi * wi
-            pw += math.exp(LN10_OVER_10 * bilinear(swl, zeta, swl_zeta_step, rpm[i], swl_rpm_step))
-            if i == 0:
-                t1 = ti
-            elif i == 1:
-                t2 = ti
-            elif i == 2:
-                t3 = ti
-            else:
-                t4 = ti
-        s_db = 10.0 * math.log10(pw)
-        u[U_THRUST] = t_sum
-        u[U_MX] = arm * (t4 - t2)
-        u[U_MY] = arm * (t3 - t1)
-        u[U_MZ] = yaw_m
-        u[U_OMEGA_DIFF] = om_diff
-        u[U_WX] = wind[0]
-        u[U_WY] = wind[1]
-        u[U_WZ] = wind[2]
 
-        if record:
-            rec[k, REC_T] = t
-            rec[k, REC_X] = x[X]
-            rec[k, REC_Y] = x[Y]
-            rec[k, REC_Z] = x[Z]
-            rec[k, REC_VX] = x[VX]
-            rec[k, REC_VY] = x[VY]
-            rec[k, REC_VZ] = x[VZ]
-            rec[k, REC_ROLL] = x[ROLL]
-            rec[k, REC_PITCH] = x[PITCH]
-            rec[k, REC_YAW] = x[YAW]
-            rec[k, REC_P] = x[P]
-            rec[k, REC_Q] = x[Q]
-            rec[k, REC_R] = x[R]
-            for i in range(4):
-                rec[k, REC_RPM1 + i] = rpm[i]
-            rec[k, REC_THRUST] = t_sum
-            rec[k, REC_POWER] = power
-            rec[k, REC_SWL] = s_db
-            rec[k, REC_WX] = wind[0]
-            rec[k, REC_WY] = wind[1]
-            rec[k, REC_WZ] = wind[2]
-            rec[k, REC_WP] = idx
+@njit
+def _rotor_forces(rpm: np.ndarray, vin: float, wind: np.ndarray, tab: ScenarioArrays, augment: bool,
+                  aug_a: float, aug_b: float, arm: float, u: np.ndarray) -> tuple[float, float]:
+    """Rotor thrusts and torques from the table into the held inputs ``u``; returns (T [N], P [W]).
 
-        # --- cost accumulators: integrals in time (x dt); total variations need no dt
-        energy += power * dt
-        if power > p_max:
-            p_max = power
-        swl_sum += s_db
-        if s_db > swl_max:
-            swl_max = s_db
-        sp_db = s_db if s_db > 0.0 else 0.0
-        if p_is_12:
-            s4 = sp_db * sp_db
-            s4 = s4 * s4
-            noise_sum += s4 * s4 * s4 * dt
+    Rotors 1 and 3 turn one way (+ in the yaw sum), 2 and 4 the other (``sim.mixer``).
+    """
+    t_sum = 0.0
+    yaw_m = 0.0
+    om_diff = 0.0
+    power = 0.0
+    t1 = 0.0
+    t2 = 0.0
+    t3 = 0.0
+    t4 = 0.0
+    for i in range(4):
+        ti = bilinear(tab.thrust, rpm[i], tab.rpm_step, vin, tab.v_step)
+        qi = bilinear(tab.torque, rpm[i], tab.rpm_step, vin, tab.v_step)
+        wi = rpm[i] * RPM_TO_RAD_S
+        if augment:
+            ti += aug_a * wind[2] * wi
+            if wi > 1.0:
+                ti += aug_b * wind[2] / wi * (wind[0] * wind[0] + wind[1] * wind[1])
+        sgn = 1.0 if (i == 0 or i == 2) else -1.0
+        yaw_m += sgn * qi
+        om_diff += sgn * wi
+        t_sum += ti
+        power += qi * wi
+        if i == 0:
+            t1 = ti
+        elif i == 1:
+            t2 = ti
+        elif i == 2:
+            t3 = ti
         else:
-            noise_sum += sp_db**p_exp * dt
-        if k > 0:
-            thr_osc += abs(cmd[0] - prev_u1)
-        prev_u1 = cmd[0]
+            t4 = ti
+    u[U_THRUST] = t_sum
+    u[U_MX] = arm * (t4 - t2)
+    u[U_MY] = arm * (t3 - t1)
+    u[U_MZ] = yaw_m
+    u[U_OMEGA_DIFF] = om_diff
+    u[U_WX] = wind[0]
+    u[U_WY] = wind[1]
+    u[U_WZ] = wind[2]
+    return t_sum, power
 
-        for i in range(N_STATE):
-            xprev[i] = x[i]
-        advance(x, u, vp, dt, nsub, work)
-        steps += 1
 
-        finite = True
-        for i in range(N_STATE):
-            if not math.isfinite(x[i]):
-                finite = False
-        if not finite:
-            for i in range(N_STATE):
-                x[i] = xprev[i]
-            abort = ABORT_NON_FINITE
-            break
-        att_osc += abs(x[ROLL] - xprev[ROLL]) + abs(x[PITCH] - xprev[PITCH])
-        if abs(x[ROLL]) > HALF_PI or abs(x[PITCH]) > HALF_PI:
-            abort = ABORT_ATTITUDE
-            break
-        if x[Z] > zmax:
-            abort = ABORT_ALTITUDE
-            break
-        if x[X] < xmin or x[X] > xmax or x[Y] < ymin or x[Y] > ymax:
-            abort = ABORT_DISTANCE
-            break
-        if not moved:
-            mx = x[X] - start[0]
-            my = x[Y] - start[1]
-            mz = x[Z] - start[2]
-            if mx * mx + my * my + mz * mz >= sp[SP_NOMOVE_EPS] ** 2:
-                moved = True
+@njit
+def _source_swl_db(rpm: np.ndarray, cos_tilt: float, tab: ScenarioArrays) -> float:
+    """Vehicle source SWL [dB]: the four rotors' table levels at the tilt angle, power-summed."""
+    zeta = math.acos(min(1.0, max(-1.0, cos_tilt)))
+    pw = 0.0
+    for i in range(4):
+        pw += math.exp(LN10_OVER_10 * bilinear(tab.swl, zeta, tab.zeta_step, rpm[i], tab.swl_rpm_step))
+    return 10.0 * math.log10(pw)
 
-    if not done:
-        t_f = horizon
+
+@njit
+def _record(row: np.ndarray, t: float, x: np.ndarray, rpm: np.ndarray, thrust: float, power: float,
+            swl_db: float, wind: np.ndarray, idx: int) -> None:
+    """One trace row (REC_* columns)."""
+    row[REC_T] = t
+    row[REC_X] = x[X]
+    row[REC_Y] = x[Y]
+    row[REC_Z] = x[Z]
+    row[REC_VX] = x[VX]
+    row[REC_VY] = x[VY]
+    row[REC_VZ] = x[VZ]
+    row[REC_ROLL] = x[ROLL]
+    row[REC_PITCH] = x[PITCH]
+    row[REC_YAW] = x[YAW]
+    row[REC_P] = x[P]
+    row[REC_Q] = x[Q]
+    row[REC_R] = x[R]
+    for i in range(4):
+        row[REC_RPM1 + i] = rpm[i]
+    row[REC_THRUST] = thrust
+    row[REC_POWER] = power
+    row[REC_SWL] = swl_db
+    row[REC_WX] = wind[0]
+    row[REC_WY] = wind[1]
+    row[REC_WZ] = wind[2]
+    row[REC_WP] = idx
+
+
+@njit
+def _accumulate_cost(acc: np.ndarray, k: int, power: float, swl_db: float, thrust_cmd: float, dt: float,
+                     p_exp: float) -> None:
+    """Cost accumulators of step ``k``: integrals in time (x dt); total variations need no dt."""
+    acc[A_ENERGY] += power * dt
+    if power > acc[A_POWER_MAX]:
+        acc[A_POWER_MAX] = power
+    acc[A_SWL_SUM] += swl_db
+    if swl_db > acc[A_SWL_MAX]:
+        acc[A_SWL_MAX] = swl_db
+    sp_db = swl_db if swl_db > 0.0 else 0.0
+    if p_exp == 12.0:  # the paper's p: three multiplications instead of pow
+        s4 = sp_db * sp_db
+        s4 = s4 * s4
+        acc[A_NOISE] += s4 * s4 * s4 * dt
+    else:
+        acc[A_NOISE] += sp_db**p_exp * dt
+    if k > 0:
+        acc[A_THRUST_TV] += abs(thrust_cmd - acc[A_PREV_THRUST])
+    acc[A_PREV_THRUST] = thrust_cmd
+
+
+@njit
+def _finite(x: np.ndarray) -> bool:
+    """Every state component finite."""
+    finite = True
+    for i in range(N_STATE):
+        if not math.isfinite(x[i]):
+            finite = False
+    return finite
+
+
+@njit
+def _divergence(x: np.ndarray, box: tuple[float, float, float, float, float]) -> int:
+    """``attitude``, ``altitude`` or ``distance`` divergence (in that order of precedence), else none."""
+    xmin, xmax, ymin, ymax, zmax = box
+    if abs(x[ROLL]) > HALF_PI or abs(x[PITCH]) > HALF_PI:
+        return ABORT_ATTITUDE
+    if x[Z] > zmax:
+        return ABORT_ALTITUDE
+    if x[X] < xmin or x[X] > xmax or x[Y] < ymin or x[Y] > ymax:
+        return ABORT_DISTANCE
+    return ABORT_NONE
+
+
+@njit
+def _has_moved(x: np.ndarray, start: np.ndarray, eps: float) -> bool:
+    """Farther than ``eps`` [m] from the start."""
+    mx = x[X] - start[0]
+    my = x[Y] - start[1]
+    mz = x[Z] - start[2]
+    return mx * mx + my * my + mz * mz >= eps**2
+
+
+@njit
+def _write_results(terms: np.ndarray, metrics: np.ndarray, x: np.ndarray, wps: np.ndarray, ov: np.ndarray,
+                   acc: np.ndarray, t_f: float, reached: int, steps: int, clamped: int, abort: int,
+                   dt: float) -> None:
+    """The flight's raw terms [9] (unweighted; shaped in ``sim.cost``) and metrics [9]."""
+    n_wp = wps.shape[0]
     lx = x[X] - wps[n_wp - 1, 0]
     ly = x[Y] - wps[n_wp - 1, 1]
     lz = x[Z] - wps[n_wp - 1, 2]
@@ -423,41 +401,131 @@ def simulate_one(g: np.ndarray, noise: np.ndarray, wps: np.ndarray, seg_u: np.nd
         ov_sum += ov[j]
     terms[T_MISSION_TIME] = t_f
     terms[T_FINAL_DISTANCE] = final_dist  # shaped by gamma_d in sim.cost
-    terms[T_ATTITUDE_OSC] = att_osc
-    terms[T_THRUST_OSC] = thr_osc
+    terms[T_ATTITUDE_OSC] = acc[A_ATTITUDE_TV]
+    terms[T_THRUST_OSC] = acc[A_THRUST_TV]
     terms[T_COMPLETION] = (n_wp - reached) / n_wp
     terms[T_OVERSHOOT] = ov_sum
-    terms[T_POWER] = energy
-    terms[T_NOISE] = noise_sum + (swl_max if steps > 0 else 0.0)
+    terms[T_POWER] = acc[A_ENERGY]
+    terms[T_NOISE] = acc[A_NOISE] + (acc[A_SWL_MAX] if steps > 0 else 0.0)
     terms[T_NO_MOVEMENT] = 1.0 if abort in (ABORT_NO_MOVEMENT, ABORT_INVALID_GAINS) else 0.0
     metrics[M_MISSION_TIME] = t_f
     metrics[M_WP_REACHED] = reached
     metrics[M_FINAL_DIST] = final_dist
-    metrics[M_MEAN_POWER] = energy / (steps * dt) if steps > 0 else 0.0
-    metrics[M_PEAK_POWER] = p_max
-    metrics[M_MEAN_SWL] = swl_sum / steps if steps > 0 else 0.0
-    metrics[M_PEAK_SWL] = swl_max
+    metrics[M_MEAN_POWER] = acc[A_ENERGY] / (steps * dt) if steps > 0 else 0.0
+    metrics[M_PEAK_POWER] = acc[A_POWER_MAX]
+    metrics[M_MEAN_SWL] = acc[A_SWL_SUM] / steps if steps > 0 else 0.0
+    metrics[M_PEAK_SWL] = acc[A_SWL_MAX]
     metrics[M_VINF_CLAMPED] = clamped
     metrics[M_STEPS] = steps
+
+
+@njit
+def simulate_one(g: np.ndarray, noise: np.ndarray, sa: ScenarioArrays, terms: np.ndarray, metrics: np.ndarray,
+                 rec: np.ndarray, record: bool) -> int:
+    """Fly one candidate; fill ``terms[9]`` (raw, unweighted), ``metrics[9]``; return the abort code.
+
+    Args:
+        g: gains [15]. noise: gust draws [n_steps + 1, 5] (row 0 initializes the filters).
+        sa: the packed scenario. rec: trace rows [n_steps, N_REC], written when ``record``.
+    """
+    sp = sa.sp
+    vp = sa.vp
+    wps = sa.wps
+    dt = sp[SP_DT]
+    nsub = int(sp[SP_SUBSTEPS])
+    turb = sp[SP_TURB_ON] > 0.0
+    augment = sp[SP_AUGMENT] > 0.0
+    rot_v_max = (sa.thrust.shape[1] - 1) * sa.v_step
+    box = _flight_box(sp)
+    aug_a, aug_b = _augmentation(vp)
+
+    x = np.zeros(N_STATE)
+    xprev = np.zeros(N_STATE)
+    x[X] = sa.start[0]
+    x[Y] = sa.start[1]
+    x[Z] = sa.start[2]
+    u = np.zeros(N_INPUT)
+    ps = np.zeros((N_PID, 4))
+    work = np.zeros((WORK_ROWS, N_STATE))
+    cmd = np.zeros(4)
+    rpm = np.zeros(4)
+    wind = np.zeros(3)
+    ts = np.zeros(5)
+    ov = np.zeros(wps.shape[0])
+    acc = np.zeros(N_ACC)
+
+    abort = ABORT_NONE if _gains_valid(g) else ABORT_INVALID_GAINS
+    if turb:
+        dryden_init(ts, noise[0])
+    idx = 0
+    reached = 0
+    moved = False
+    t_f = sp[SP_HORIZON]
+    clamped = 0
+    steps = 0
+    for k in range(int(sp[SP_N_STEPS]) if abort == ABORT_NONE else 0):
+        t = k * dt
+        # 1. mission logic: switch at switch_r, end at end_r around the last waypoint
+        if _waypoint_reached(x, wps, idx, sp):
+            reached += 1
+            if idx == wps.shape[0] - 1:
+                t_f = t
+                break
+            idx += 1
+        _track_overshoot(ov, idx, x, sa)
+        abort = _timeout(t, moved, reached, sp)
+        if abort != ABORT_NONE:
+            break
+        # 2. gust for this step (applied in this step, not the next)
+        if turb:
+            _gust(ts, noise[k + 1], x, sp, dt, wind)
+        # 3. rotor inflow
+        vin, cos_tilt, was_clamped = _rotor_inflow(x, wind, rot_v_max)
+        if was_clamped:
+            clamped += 1
+        # 4. controller and mixer
+        cascade(x, wps[idx, 0], wps[idx, 1], wps[idx, 2], wps[idx, 3], g, sa.cp, vp, ps, dt, cmd)
+        mix(cmd[0], cmd[1], cmd[2], cmd[3], vp[VP_ARM], sa.cp[CP_KAPPA], sa.thrust, sa.rpm_step,
+            sa.v_step, vin, sa.cp[CP_RPM_MAX], rpm)
+        # 5. rotor forces and source SWL, held over the step
+        t_sum, power = _rotor_forces(rpm, vin, wind, sa, augment, aug_a, aug_b, vp[VP_ARM], u)
+        s_db = _source_swl_db(rpm, cos_tilt, sa)
+        # 6. trace row and cost accumulators
+        if record:
+            _record(rec[k], t, x, rpm, t_sum, power, s_db, wind, idx)
+        _accumulate_cost(acc, k, power, s_db, cmd[0], dt, sp[SP_NOISE_P])
+        # 7. rigid body, then the abort checks on the new state
+        for i in range(N_STATE):
+            xprev[i] = x[i]
+        advance(x, u, vp, dt, nsub, work)
+        steps += 1
+        if not _finite(x):
+            for i in range(N_STATE):
+                x[i] = xprev[i]
+            abort = ABORT_NON_FINITE
+            break
+        acc[A_ATTITUDE_TV] += abs(x[ROLL] - xprev[ROLL]) + abs(x[PITCH] - xprev[PITCH])
+        abort = _divergence(x, box)
+        if abort != ABORT_NONE:
+            break
+        if not moved:
+            moved = _has_moved(x, sa.start, sp[SP_NOMOVE_EPS])
+
+    _write_results(terms, metrics, x, wps, ov, acc, t_f, reached, steps, clamped, abort, dt)
     return abort
 
 
 @njit(parallel=True)
-def run_batch(gains: np.ndarray, noise: np.ndarray, wps: np.ndarray, seg_u: np.ndarray, seg_c: np.ndarray,
-              start: np.ndarray, vp: np.ndarray, cp: np.ndarray, sp: np.ndarray,
-              rot_t: np.ndarray, rot_q: np.ndarray, rot_rpm_step: float, rot_v_step: float,
-              swl: np.ndarray, swl_zeta_step: float, swl_rpm_step: float,
-              terms: np.ndarray, metrics: np.ndarray, aborts: np.ndarray, rec: np.ndarray,
-              record: bool) -> None:
+def run_batch(gains: np.ndarray, noise: np.ndarray, sa: ScenarioArrays, terms: np.ndarray,
+              metrics: np.ndarray, aborts: np.ndarray, rec: np.ndarray, record: bool) -> None:
     """All candidates, one per ``prange`` iteration; each writes only its own rows.
 
     Args:
         gains: [B, 15]. noise: [B, n_steps + 1, 5] (or [B, 1, 5] with turbulence off).
+        sa: the packed scenario (``sim.engine``).
         terms, metrics: outputs [B, 9]. aborts: output [B] (int64).
         rec: trace buffer [B, n_steps, N_REC] when ``record``, else any [1, 1, N_REC].
     """
     for b in nb.prange(gains.shape[0]):
         rb = rec[b] if record else rec[0]
-        aborts[b] = simulate_one(gains[b], noise[b], wps, seg_u, seg_c, start, vp, cp, sp, rot_t, rot_q,
-                                 rot_rpm_step, rot_v_step, swl, swl_zeta_step, swl_rpm_step,
-                                 terms[b], metrics[b], rb, record)
+        aborts[b] = simulate_one(gains[b], noise[b], sa, terms[b], metrics[b], rb, record)

@@ -1,10 +1,15 @@
-"""Index layouts of the flat arrays the numba kernels exchange (named once, here).
+"""Index layouts of the flat arrays the numba kernels exchange, and their packing (named once, here).
 
-The public wrappers in ``sim.engine`` pack a ``Scenario`` into these arrays;
-the kernels in ``sim._kernel`` and the component modules read them by name.
+The public wrapper ``sim.engine`` packs a ``Scenario`` once into a ``ScenarioArrays``
+(arrays and scalars only, style.md "Named outside, flat inside"); the kernels in
+``sim._kernel`` and the component modules read its arrays by the indices below.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
 
 from hushtune.names import ABORT_NAMES, TERM_NAMES
 
@@ -55,6 +60,10 @@ N_TERMS = 9
  M_VINF_CLAMPED, M_STEPS) = range(9)
 N_METRICS = 9
 
+# --- cost accumulators acc[N_ACC] of one flight (sim._kernel): integrals, total variations, extremes ---
+(A_ENERGY, A_POWER_MAX, A_SWL_SUM, A_SWL_MAX, A_NOISE, A_THRUST_TV, A_PREV_THRUST, A_ATTITUDE_TV) = range(8)
+N_ACC = 8
+
 # --- abort codes (0 = none); names in hushtune.names.ABORT_NAMES, indexed by code ---
 ABORT_NONE = 0
 ABORT_INVALID_GAINS = 1
@@ -70,6 +79,43 @@ ABORT_NO_PROGRESS = 7
  REC_RPM1, REC_RPM2, REC_RPM3, REC_RPM4, REC_THRUST, REC_POWER, REC_SWL, REC_WX, REC_WY, REC_WZ,
  REC_WP) = range(24)
 N_REC = 24
+
+
+
+class ScenarioArrays(NamedTuple):
+    """A ``Scenario`` packed for the kernels (built once per scenario by ``sim.engine``).
+
+    Attributes:
+        wps: waypoints [n_wp, 4] (x, y, z [m], horizontal speed limit [m/s]).
+        seg_u: unit approach direction of each waypoint [n_wp, 3].
+        seg_c: ``max(0, u_j . u_{j+1})`` [n_wp] (overshoot, Table 3).
+        start: start position [3] [m].
+        vp, cp, sp: vehicle, controller and run parameters (VP_*, CP_*, SP_* above).
+        thrust, torque: one rotor's T [N] and Q [N m] over (RPM, V_inf) [n_rpm, n_v].
+        rpm_step, v_step: their grid steps [RPM], [m/s].
+        swl: one rotor's broadband source SWL [dB] over (zeta, RPM) [n_zeta, n_rpm].
+        zeta_step, swl_rpm_step: its grid steps [rad], [RPM].
+
+    Notes:
+        Flat on purpose: numba's ``prange`` lowering cannot pass a tuple nested in a tuple.
+        The tables are on uniform grids from 0 (``sim.interp.bilinear``).
+    """
+
+    wps: np.ndarray
+    seg_u: np.ndarray
+    seg_c: np.ndarray
+    start: np.ndarray
+    vp: np.ndarray
+    cp: np.ndarray
+    sp: np.ndarray
+    thrust: np.ndarray
+    torque: np.ndarray
+    rpm_step: float
+    v_step: float
+    swl: np.ndarray
+    zeta_step: float
+    swl_rpm_step: float
+
 
 assert len(ABORT_NAMES) == ABORT_NO_PROGRESS + 1
 assert len(TERM_NAMES) == N_TERMS

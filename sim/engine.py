@@ -1,9 +1,10 @@
 """The evaluation contract: ``evaluate`` (batched, for optimizers) and ``simulate_trace`` (one run, logged).
 
 Public wrapper around the private numba kernel ``sim._kernel.run_batch``
-(style.md, sim/): validate, pack the ``Scenario`` into flat arrays once
-(cached per scenario), draw the seeded gust noise, call the kernel, and turn
-its arrays into ``Evaluation`` values. Pure and deterministic: the same
+(style.md, sim/): validate, pack the ``Scenario`` once into a
+``sim._layout.ScenarioArrays`` (flat arrays, cached per scenario), draw the
+seeded gust noise, call the kernel, and turn its arrays into ``Evaluation``
+values. Pure and deterministic: the same
 gains, scenario and seed give bit-identical results in any process and in
 any batch.
 """
@@ -106,8 +107,9 @@ from sim._layout import (
     VP_R_HUB,
     VP_R_TIP,
     VP_RHO,
+    ScenarioArrays,
 )
-from sim._swl_source import swl_arrays
+from sim.acoustics.inloop import default_swl_table
 from sim.cost import TERM_NAMES, combine, shape_raw
 from sim.gains import N_GAINS
 from sim.interp import bilinear
@@ -184,25 +186,6 @@ class Trace:
     scenario: Scenario
 
 
-@dataclass(frozen=True)
-class _Packed:
-    wps: np.ndarray
-    seg_u: np.ndarray
-    seg_c: np.ndarray
-    start: np.ndarray
-    vp: np.ndarray
-    cp: np.ndarray
-    sp: np.ndarray
-    rot_t: np.ndarray
-    rot_q: np.ndarray
-    rot_rpm_step: float
-    rot_v_step: float
-    swl: np.ndarray
-    swl_zeta_step: float
-    swl_rpm_step: float
-    n_steps: int
-
-
 @lru_cache(maxsize=8)
 def _rotor_arrays(kind: str) -> tuple[np.ndarray, np.ndarray, float, float]:
     from sim.rotor.table import default_rotor_table
@@ -211,6 +194,12 @@ def _rotor_arrays(kind: str) -> tuple[np.ndarray, np.ndarray, float, float]:
     thrust = np.ascontiguousarray(tab.thrust, dtype=np.float64)
     torque = np.ascontiguousarray(tab.torque, dtype=np.float64)
     return thrust, torque, float(tab.rpm[1] - tab.rpm[0]), float(tab.v_inf[1] - tab.v_inf[0])
+
+
+def _swl_arrays() -> tuple[np.ndarray, float, float]:
+    """The in-loop source SWL table (contracts.md, in-loop acoustics): levels [n_zeta, n_rpm], steps."""
+    tab = default_swl_table()
+    return np.ascontiguousarray(tab.level_db, dtype=np.float64), float(tab.zeta_step), float(tab.rpm_step)
 
 
 def hover_point(rot_t: np.ndarray, rot_q: np.ndarray, rpm_step: float, v_step: float, weight_n: float,
@@ -223,11 +212,12 @@ def hover_point(rot_t: np.ndarray, rot_q: np.ndarray, rpm_step: float, v_step: f
 
 
 @lru_cache(maxsize=32)
-def _pack(scenario: Scenario) -> _Packed:
+def _pack(scenario: Scenario) -> ScenarioArrays:
+    """The scenario as the kernel's flat arrays (read-only; cached per scenario)."""
     veh, env, sim, ctl, tur = scenario.vehicle, scenario.environment, scenario.sim, scenario.controller, \
         scenario.turbulence
     rot_t, rot_q, rstep, vstep = _rotor_arrays(scenario.rotor_model)
-    swl, zstep, srstep, _ = swl_arrays()
+    swl, zstep, srstep = _swl_arrays()
 
     vmax_h = veh.max_horizontal_speed_kmh / 3.6
     wps = np.array([[x, y, z, vmax_h if s is None else s] for (x, y, z, s) in scenario.mission.waypoints],
@@ -297,8 +287,9 @@ def _pack(scenario: Scenario) -> _Packed:
     sp[SP_NOISE_P] = scenario.cost_weights.noise_p
     for a in (wps, seg_u, seg_c, start, vp, cp, sp):
         a.setflags(write=False)
-    return _Packed(wps, np.ascontiguousarray(seg_u), seg_c, start, vp, cp, sp, rot_t, rot_q, rstep, vstep,
-                   swl, zstep, srstep, n_steps)
+    return ScenarioArrays(wps=wps, seg_u=np.ascontiguousarray(seg_u), seg_c=seg_c, start=start, vp=vp, cp=cp,
+                          sp=sp, thrust=rot_t, torque=rot_q, rpm_step=rstep, v_step=vstep, swl=swl,
+                          zeta_step=zstep, swl_rpm_step=srstep)
 
 
 def _check_gains(gains: Any) -> np.ndarray:
@@ -338,19 +329,17 @@ def _noise(scenario: Scenario, seeds: np.ndarray, n_steps: int) -> np.ndarray:
 
 def _run(g: np.ndarray, scenario: Scenario, seeds: np.ndarray, record: bool
          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
-    pk = _pack(scenario)
+    sa = _pack(scenario)
+    n_steps = int(sa.sp[SP_N_STEPS])
     b = g.shape[0]
-    noise = _noise(scenario, seeds, pk.n_steps)
+    noise = _noise(scenario, seeds, n_steps)
     terms = np.zeros((b, N_TERMS))
     metrics = np.zeros((b, N_METRICS))
     aborts = np.zeros(b, dtype=np.int64)
-    rec = np.zeros((b, pk.n_steps, N_REC)) if record else np.zeros((1, 1, N_REC))
+    rec = np.zeros((b, n_steps, N_REC)) if record else np.zeros((1, 1, N_REC))
     with _KERNEL_LOCK:
         t0 = time.perf_counter()
-        _kernel.run_batch(g, noise, pk.wps, pk.seg_u, pk.seg_c, pk.start, pk.vp, pk.cp, pk.sp,
-                          pk.rot_t, pk.rot_q, pk.rot_rpm_step, pk.rot_v_step,
-                          pk.swl, pk.swl_zeta_step, pk.swl_rpm_step,
-                          terms, metrics, aborts, rec, record)
+        _kernel.run_batch(g, noise, sa, terms, metrics, aborts, rec, record)
         wall = time.perf_counter() - t0
     return terms, metrics, aborts, rec, wall
 
