@@ -101,11 +101,11 @@ class TurbulenceSettings:
 
 @cache
 def _shipped_weights() -> dict[str, float]:
-    try:
-        text = (Path(__file__).resolve().parent / "assets" / "cost_weights.json").read_text()
-    except FileNotFoundError:
-        return {}
-    return dict(json.loads(text)["weights"])
+    """The calibrated weights of ``sim/assets/cost_weights.json`` (a missing file is an error, not 1s)."""
+    path = Path(__file__).resolve().parent / "assets" / "cost_weights.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} is missing; run `python -m sim.calibration calibrate` to create it")
+    return dict(json.loads(path.read_text())["weights"])
 
 
 @dataclass(frozen=True)
@@ -113,7 +113,7 @@ class CostWeights:
     """Weights and shape constants of the cost (paper Eq. 17, Table 3).
 
     The default weights are the calibrated ones shipped in
-    ``sim/assets/cost_weights.json`` (``python -m sim.cost calibrate``).
+    ``sim/assets/cost_weights.json`` (``python -m sim.calibration calibrate``).
 
     Attributes:
         mission_time, final_distance, attitude_oscillation, thrust_oscillation,
@@ -125,16 +125,16 @@ class CostWeights:
         no_movement_penalty: P_nm.
     """
 
-    mission_time: float = field(default_factory=lambda: _shipped_weights().get("mission_time", 1.0))
-    final_distance: float = field(default_factory=lambda: _shipped_weights().get("final_distance", 1.0))
+    mission_time: float = field(default_factory=lambda: _shipped_weights()["mission_time"])
+    final_distance: float = field(default_factory=lambda: _shipped_weights()["final_distance"])
     attitude_oscillation: float = field(
-        default_factory=lambda: _shipped_weights().get("attitude_oscillation", 1.0))
+        default_factory=lambda: _shipped_weights()["attitude_oscillation"])
     thrust_oscillation: float = field(
-        default_factory=lambda: _shipped_weights().get("thrust_oscillation", 0.0))
-    completion: float = field(default_factory=lambda: _shipped_weights().get("completion", 1.0))
-    overshoot: float = field(default_factory=lambda: _shipped_weights().get("overshoot", 1.0))
-    power: float = field(default_factory=lambda: _shipped_weights().get("power", 1e-3))
-    noise: float = field(default_factory=lambda: _shipped_weights().get("noise", 1e-22))
+        default_factory=lambda: _shipped_weights()["thrust_oscillation"])
+    completion: float = field(default_factory=lambda: _shipped_weights()["completion"])
+    overshoot: float = field(default_factory=lambda: _shipped_weights()["overshoot"])
+    power: float = field(default_factory=lambda: _shipped_weights()["power"])
+    noise: float = field(default_factory=lambda: _shipped_weights()["noise"])
     no_movement: float = 1.0
     gamma_d: float = 0.9
     noise_p: float = 12.0

@@ -93,15 +93,13 @@ def test_bad_settings() -> None:
 
 @pytest.mark.slow
 def test_real_trace_indicators() -> None:
-    engine = pytest.importorskip("sim.engine")
+    # a broken simulator or missing rotor weights fail here: never a skip
+    from sim.engine import simulate_trace
     from sim.gains import named_gains
     from sim.params import Scenario
 
     scenario = Scenario.default("unseen_test")
-    try:
-        trace = engine.simulate_trace(named_gains("manual"), scenario, 0)
-    except FileNotFoundError as exc:  # rotor surrogate weights not trained yet in this checkout
-        pytest.skip(str(exc))
+    trace = simulate_trace(named_gains("manual"), scenario, 0)
     m = ground_noise_map(trace, scenario.noise)
     assert np.isfinite(m.mean_spl_db) and np.isfinite(m.mean_spl_dba) and np.isfinite(m.mean_swl_db)
     # The simulator's in-loop SWL series is this package's table at the tilt angle.

@@ -1,25 +1,22 @@
 """Shared fixtures of the simulator tests: the rotor table kind and small scenarios.
 
-The tests fly the real rotor table (never a stand-in): the default surrogate when
-its weights are present, else the BEMT table it is trained on.
+The tests fly the real rotor table of the default scenario (never a stand-in): missing
+surrogate weights fail the tests instead of switching them to another rotor.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import pytest
 
 from sim.missions import Mission
 from sim.params import Scenario
 
-SURROGATE_WEIGHTS = Path(__file__).resolve().parents[2] / "sim" / "assets" / "rotor_surrogate.npz"
-
 
 def rotor_kind() -> str:
-    """The rotor table the default scenario uses, or BEMT while the surrogate is not trained."""
-    return "surrogate" if SURROGATE_WEIGHTS.exists() else "bemt"
+    """The rotor table the default scenario uses."""
+    return Scenario.default("training_composite").rotor_model
 
 
 @pytest.fixture(scope="session")

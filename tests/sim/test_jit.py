@@ -77,7 +77,48 @@ def test_editing_a_helper_in_another_module_recompiles_the_cached_kernel(tmp_pat
           "    return bilinear_at(values, clamp_index(x / x_step, nx), clamp_index(y / y_step, ny))\n",
           "    return 1.01 * bilinear_at(values, clamp_index(x / x_step, nx), clamp_index(y / y_step, ny))\n")
     edited = _fly(tree, cache_dir)
-    fresh = _fly(tree, tmp_path / "fresh-cache")  # the same sources compiled from nothing
+    assert not edited["hits"]  # compiled from the edited sources, not loaded
     assert edited["cost"] != first["cost"]
-    assert edited["cost"] == fresh["cost"]
+    if cache == "in_tree":  # (once is enough: a third compile per variant costs a minute)
+        fresh = _fly(tree, tmp_path / "fresh-cache")  # the same sources compiled from nothing
+        assert edited["cost"] == fresh["cost"]
     assert _fly(tree, cache_dir)["hits"]  # and the recompiled kernel is cached again
+
+
+def test_every_kernel_of_sim_uses_the_tree_keyed_decorator() -> None:
+    """A bare numba.njit would be keyed on its own file again (the stale-kernel bug)."""
+    offenders = []
+    for path in sorted((ROOT / "sim").rglob("*.py")):
+        if path.name == "_jit.py":
+            continue
+        text = path.read_text()
+        for bare in ("nb.njit", "numba.njit", "nb.jit", "numba.jit", "from numba import"):
+            if bare in text:
+                offenders.append(f"{path.relative_to(ROOT)}: {bare}")
+    assert not offenders
+
+
+def test_the_digest_covers_new_and_nested_modules(tmp_path: Path) -> None:
+    from sim._jit import source_roots, tree_digest
+
+    _copy_tree(tmp_path)
+    roots = (tmp_path / "sim", tmp_path / "hushtune")
+    before = tree_digest(roots)
+    assert tree_digest(roots) == before
+    (tmp_path / "sim" / "helpers_new.py").write_text("X = 1\n")
+    added = tree_digest(roots)
+    assert added != before
+    for nested in (tmp_path / "sim" / "rotor" / "table.py", tmp_path / "hushtune" / "names.py"):
+        nested.write_text(nested.read_text() + "#")
+        assert tree_digest(roots) not in (before, added)
+        added = tree_digest(roots)
+    assert [r.name for r in source_roots()] == ["sim", "hushtune"]
+
+
+def test_the_kernel_cache_carries_the_tree_stamp() -> None:
+    """Pins the numba internals the stamp rides on (a numba upgrade that moves them fails here)."""
+    from sim import _jit, _kernel
+
+    cache = _kernel.run_batch._cache
+    assert isinstance(cache, _jit._TreeCache)
+    assert cache._impl.locator.get_source_stamp()[1] == _jit.source_digest()
