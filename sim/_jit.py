@@ -27,7 +27,7 @@ import importlib.util
 from collections.abc import Callable, Iterable
 from functools import cache
 from pathlib import Path
-from typing import Any, ClassVar, TypeVar, overload
+from typing import Any, TypeVar, cast, overload
 
 import numba as nb
 from numba.core.caching import (
@@ -87,7 +87,8 @@ class _UserWideLocator(_TreeStamp, UserWideCacheLocator):  # type: ignore[misc]
 
 
 class _CacheImpl(CompileResultCacheImpl):  # type: ignore[misc]
-    _locator_classes: ClassVar[list[type]] = [_UserProvidedLocator, _InTreeLocator, _UserWideLocator]
+    # numba declares this on the base without ClassVar; a class attribute all the same
+    _locator_classes: list[type[object]] = [_UserProvidedLocator, _InTreeLocator, _UserWideLocator]  # noqa: RUF012
 
 
 class _TreeCache(FunctionCache):  # type: ignore[misc]
@@ -120,7 +121,8 @@ def njit(fn: _F | None = None, /, *, parallel: bool = False,
     def decorate(f: _F) -> _F:
         disp = nb.njit(cache=True, parallel=parallel, fastmath=fastmath)(f)
         if isinstance(disp, Dispatcher):
-            disp._cache = _TreeCache(disp.py_func)
-        return disp  # type: ignore[no-any-return]
+            # NOTE: numba has no public hook for the cache class; enable_caching() sets this slot
+            disp._cache = _TreeCache(disp.py_func)  # type: ignore[attr-defined]
+        return cast(_F, disp)  # a dispatcher is called like the function it compiles
 
     return decorate(fn) if fn is not None else decorate

@@ -301,7 +301,7 @@ class Scenario:
             raise ValueError(f"scenario: unknown field(s) {sorted(unknown)}")
         mission = d["mission"]
         m = load_mission(mission) if isinstance(mission, str) else Mission.from_dict(mission)
-        parts = {k: _from_jsonable(c, d[k], k) for k, c in cls._PARTS.items() if k in d}
+        parts: dict[str, Any] = {k: _from_jsonable(c, d[k], k) for k, c in cls._PARTS.items() if k in d}
         return cls(mission=m, rotor_model=str(d.get("rotor_model", "surrogate")), **parts)
 
     def key(self) -> str:

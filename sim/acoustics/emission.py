@@ -35,6 +35,7 @@ import json
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -158,7 +159,7 @@ class DnnEmission:
 
     def to_npz(self, path: str | Path) -> None:
         """Write the model to ``path`` (.npz, float64 arrays + JSON metadata)."""
-        arrays = {f"w{i}": w for i, w in enumerate(self.weights)}
+        arrays: dict[str, Any] = {f"w{i}": w for i, w in enumerate(self.weights)}
         arrays.update({f"b{i}": b for i, b in enumerate(self.biases)})
         arrays.update({f"gw{i}": w for i, w in enumerate(self.directivity_weights)})
         arrays.update({f"gb{i}": b for i, b in enumerate(self.directivity_biases)})

@@ -198,7 +198,8 @@ class BemtRotor:
         r, v = check_operating_points(rpm, v_inf)
         shape = r.shape
         thrust, torque, failed = empty_outputs(r.size)
-        bemt_forces_kernel(r.ravel(), v.ravel(), *self._kernel_args, thrust, torque, failed)
+        args = (r.ravel(), v.ravel(), *self._kernel_args, thrust, torque, failed)
+        bemt_forces_kernel(*args)
         return thrust.reshape(shape), torque.reshape(shape), failed.reshape(shape)
 
     def zero_thrust_advance_ratio(self, rpm: float = 2000.0) -> float:

@@ -17,6 +17,7 @@ import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -56,10 +57,10 @@ class RotorDataset:
         """Write the data set to an `.npz` file (parent folders created)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
+        outputs: dict[str, Any] = {f"out_{k}": v for k, v in self.outputs.items()}
         np.savez_compressed(
             path, rpm=self.rpm, v_inf=self.v_inf, thrust_raw=self.thrust_raw, torque_raw=self.torque_raw,
-            train_idx=self.train_idx, val_idx=self.val_idx, seed=np.int64(self.seed),
-            **{f"out_{k}": v for k, v in self.outputs.items()},
+            train_idx=self.train_idx, val_idx=self.val_idx, seed=np.int64(self.seed), **outputs,
         )
 
     @classmethod

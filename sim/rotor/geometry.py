@@ -18,8 +18,10 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -100,7 +102,7 @@ class RotorGeometry:
         return _apply_overrides(self, overrides)
 
 
-def _apply_overrides(geom: RotorGeometry, overrides: dict[str, float | int | None]) -> RotorGeometry:
+def _apply_overrides(geom: RotorGeometry, overrides: Mapping[str, float | int | None]) -> RotorGeometry:
     unknown = set(overrides) - set(_OVERRIDABLE)
     if unknown:
         raise ValueError(f"unknown geometry override(s) {sorted(unknown)}; allowed: {list(_OVERRIDABLE)}")
@@ -110,7 +112,7 @@ def _apply_overrides(geom: RotorGeometry, overrides: dict[str, float | int | Non
             continue
         if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
             raise ValueError(f"{key}: must be a finite positive number, got {value!r}")
-    fields: dict[str, object] = {}
+    fields: dict[str, Any] = {}
     if "tip_radius" in ov:
         scale = float(ov["tip_radius"]) / geom.tip_radius
         fields["stations"] = tuple(float(r) * scale for r in geom.stations)

@@ -23,6 +23,7 @@ import json
 import math
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -200,12 +201,13 @@ class SurrogateRotor:
         vf = np.ascontiguousarray(v).reshape(-1)
         t = np.empty(rf.shape[0])
         q = np.empty(rf.shape[0])
-        code = surrogate_kernel(rf, vf, *self._args, t, q)
+        args = (rf, vf, *self._args, t, q)
+        code = surrogate_kernel(*args)
         if code:
             raise ValueError(_ERRORS[code].format(rpm_max=self.rpm_max, v_max=self.v_max))
-        t = t.reshape(shape)
-        q = q.reshape(shape)
-        return t, q, q * (r * RPM_TO_RAD_S)
+        thrust = t.reshape(shape)
+        torque = q.reshape(shape)
+        return thrust, torque, torque * (r * RPM_TO_RAD_S)
 
     def evaluate(self, rpm: Operand, v_inf: Operand) -> dict[str, np.ndarray]:
         """All six outputs (T, Q, P, CT, CQ, CP) as a dict of arrays."""
@@ -256,7 +258,7 @@ def save_surrogate(
     if activation not in ACTIVATIONS:
         raise ValueError(f"activation: must be one of {ACTIVATIONS}, got {activation!r}")
     sizes = [weights[0].shape[1]] + [w.shape[0] for w in weights]
-    arrays = {f"W{i}": np.asarray(w, dtype=np.float64) for i, w in enumerate(weights)}
+    arrays: dict[str, Any] = {f"W{i}": np.asarray(w, dtype=np.float64) for i, w in enumerate(weights)}
     arrays |= {f"b{i}": np.asarray(b, dtype=np.float64) for i, b in enumerate(biases)}
     np.savez_compressed(
         path, sizes=np.asarray(sizes, dtype=np.int64), activation=np.str_(activation),

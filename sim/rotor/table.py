@@ -99,8 +99,8 @@ class TableRotor:
         t = np.empty(r.size)
         q = np.empty(r.size)
         table_forces(tab.rpm_step, tab.v_step, tab.thrust, tab.torque, r.ravel(), v.ravel(), t, q)
-        t, q = t.reshape(r.shape), q.reshape(r.shape)
-        return t, q, q * (r * RPM_TO_RAD_S)
+        thrust, torque = t.reshape(r.shape), q.reshape(r.shape)
+        return thrust, torque, torque * (r * RPM_TO_RAD_S)
 
 
 def build_rotor_table(

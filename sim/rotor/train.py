@@ -27,7 +27,7 @@ import json
 import math
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -93,9 +93,10 @@ def hidden_sizes(cfg: dict) -> list[int]:
 
 def build_mlp(cfg: dict) -> nn.Sequential:
     """torch MLP 2 -> hidden -> 2 with the configured activation."""
-    act = {"relu": nn.ReLU, "leaky_relu": lambda: nn.LeakyReLU(0.01), "hardtanh": nn.Hardtanh}[
-        cfg["activation"]
-    ]
+    activations: dict[str, Callable[[], nn.Module]] = {
+        "relu": nn.ReLU, "leaky_relu": lambda: nn.LeakyReLU(0.01), "hardtanh": nn.Hardtanh,
+    }
+    act = activations[cfg["activation"]]
     layers: list[nn.Module] = []
     width_in = 2
     for w in hidden_sizes(cfg):
