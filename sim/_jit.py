@@ -24,10 +24,11 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
+import pickle
 from collections.abc import Callable, Iterable
 from functools import cache
 from pathlib import Path
-from typing import Any, TypeVar, cast, overload
+from typing import Any, Literal, TypeVar, cast, overload
 
 import numba as nb
 from numba.core.caching import (
@@ -96,17 +97,29 @@ class _TreeCache(FunctionCache):  # type: ignore[misc]
 
     _impl_class = _CacheImpl
 
+    def load_overload(self, sig: Any, target_context: Any) -> Any:
+        """The cached compile result, or None; an index that other sources wrote and that no
+        longer unpickles (its signatures name a type since deleted) is emptied, not fatal."""
+        try:
+            return super().load_overload(sig, target_context)
+        except (AttributeError, ImportError, pickle.UnpicklingError):
+            # NOTE: numba unpickles the whole index before comparing its stamp; the code is then
+            # compiled from the current sources, as for any other miss
+            self.flush()
+            return None
+
 
 @overload
 def njit(fn: _F, /) -> _F: ...
 
 
 @overload
-def njit(*, parallel: bool = False, fastmath: bool | set[str] = False) -> Callable[[_F], _F]: ...
+def njit(*, parallel: bool = False, fastmath: bool | set[str] = False,
+         inline: Literal["never", "always"] = "never") -> Callable[[_F], _F]: ...
 
 
-def njit(fn: _F | None = None, /, *, parallel: bool = False,
-         fastmath: bool | set[str] = False) -> _F | Callable[[_F], _F]:
+def njit(fn: _F | None = None, /, *, parallel: bool = False, fastmath: bool | set[str] = False,
+         inline: Literal["never", "always"] = "never") -> _F | Callable[[_F], _F]:
     """``numba.njit(cache=True, ...)`` with the cache keyed on the whole source tree.
 
     Use as ``@njit`` or ``@njit(parallel=True)``. Under ``NUMBA_DISABLE_JIT=1`` numba returns
@@ -116,10 +129,13 @@ def njit(fn: _F | None = None, /, *, parallel: bool = False,
         fn: the function (when used without parentheses).
         parallel: numba's ``parallel`` option (``prange`` loops).
         fastmath: numba's ``fastmath`` flags; leave off where NaN and inf must be seen.
+        inline: numba's ``inline``; ``"always"`` inlines the function into its callers at numba's
+            IR level (for small per-step stages that take many arrays, where a call would copy
+            every array struct and touch its reference count).
     """
 
     def decorate(f: _F) -> _F:
-        disp = nb.njit(cache=True, parallel=parallel, fastmath=fastmath)(f)
+        disp = nb.njit(cache=True, parallel=parallel, fastmath=fastmath, inline=inline)(f)
         if isinstance(disp, Dispatcher):
             # NOTE: numba has no public hook for the cache class; enable_caching() sets this slot
             disp._cache = _TreeCache(disp.py_func)  # type: ignore[attr-defined]

@@ -2,7 +2,8 @@
 
 Only arrays and scalars come in: the ``ScenarioArrays`` that ``sim.engine`` packs once per
 scenario (layouts in ``sim._layout``), the gains and the gust draws. One control step of
-``dt``, stage by stage (each a small njit function below, inlined by numba):
+``dt``, stage by stage (each a small njit function below; LLVM inlines most of them, and
+those that take the packed scenario or many arrays are inlined by numba, ``inline="always"``):
 
 1. mission logic: waypoint switching and the end of the mission, overshoot, time-outs;
 2. Dryden gust (``sim.turbulence``), applied in this step;
@@ -201,7 +202,7 @@ def _overshoot(ov: np.ndarray, j: int, x: np.ndarray, wps: np.ndarray, seg_u: np
         ov[j] = e
 
 
-@njit
+@njit(inline="always")
 def _track_overshoot(ov: np.ndarray, idx: int, x: np.ndarray, sa: ScenarioArrays) -> None:
     """Overshoot of the active waypoint and of the one just passed."""
     _overshoot(ov, idx, x, sa.wps, sa.seg_u, sa.seg_c)
@@ -219,7 +220,7 @@ def _timeout(t: float, moved: bool, reached: int, sp: np.ndarray) -> int:
     return ABORT_NONE
 
 
-@njit
+@njit(inline="always")
 def _gust(ts: np.ndarray, draws: np.ndarray, x: np.ndarray, sp: np.ndarray, dt: float,
           wind: np.ndarray) -> None:
     """This step's Dryden gust into ``wind[3]``, at the vehicle's altitude and (floored) speed."""
@@ -247,7 +248,7 @@ def _rotor_inflow(x: np.ndarray, wind: np.ndarray, v_max: float) -> tuple[float,
     return vin, bzz, False
 
 
-@njit
+@njit(inline="always")
 def _rotor_forces(rpm: np.ndarray, vin: float, wind: np.ndarray, tab: ScenarioArrays, augment: bool,
                   aug_a: float, aug_b: float, arm: float, u: np.ndarray) -> tuple[float, float]:
     """Rotor thrusts and torques from the table into the held inputs ``u``; returns (T [N], P [W]).
@@ -294,7 +295,7 @@ def _rotor_forces(rpm: np.ndarray, vin: float, wind: np.ndarray, tab: ScenarioAr
     return t_sum, power
 
 
-@njit
+@njit(inline="always")
 def _source_swl_db(rpm: np.ndarray, cos_tilt: float, tab: ScenarioArrays) -> float:
     """Vehicle source SWL [dB]: the four rotors' table levels at the tilt angle, power-summed."""
     zeta = math.acos(min(1.0, max(-1.0, cos_tilt)))
