@@ -12,7 +12,6 @@ any batch.
 from __future__ import annotations
 
 import math
-import threading
 import time
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -115,11 +114,6 @@ from sim.gains import N_GAINS
 from sim.interp import bilinear
 from sim.mixer import invert_thrust
 from sim.params import KNOT_M_S, Scenario
-
-#: Numba's default "workqueue" threading layer aborts the process if two threads launch a parallel
-#: kernel at once (e.g. an API server answering two replays); calls are serialized per process.
-_KERNEL_LOCK = threading.Lock()
-
 
 
 @dataclass(frozen=True)
@@ -337,10 +331,12 @@ def _run(g: np.ndarray, scenario: Scenario, seeds: np.ndarray, record: bool
     metrics = np.zeros((b, N_METRICS))
     aborts = np.zeros(b, dtype=np.int64)
     rec = np.zeros((b, n_steps, N_REC)) if record else np.zeros((1, 1, N_REC))
-    with _KERNEL_LOCK:
-        t0 = time.perf_counter()
-        _kernel.run_batch(g, noise, sa, terms, metrics, aborts, rec, record)
-        wall = time.perf_counter() - t0
+    # NOTE: numba's default "workqueue" threading layer aborts the process when two threads launch
+    # a parallel kernel at once. Nothing in hushtune does: requests never simulate (workers and
+    # pool processes do, one batch at a time), so no process-wide lock is needed here.
+    t0 = time.perf_counter()
+    _kernel.run_batch(g, noise, sa, terms, metrics, aborts, rec, record)
+    wall = time.perf_counter() - t0
     return terms, metrics, aborts, rec, wall
 
 

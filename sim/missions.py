@@ -14,12 +14,9 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-from hushtune.names import MAX_CRUISE_SPEED_M_S, MAX_WAYPOINTS
-
-#: Bounds a user-defined mission must respect (issue 3, Missions); the waypoint and speed caps are
-#: shared names (``hushtune.names``).
-MAX_COORDINATE_M = 10_000.0
-MAX_ALTITUDE_M = 1000.0
+#: Bounds a user-defined mission must respect (issue 3, Missions), shared with the study spec and the
+#: API schemas.
+from hushtune.names import MAX_ALTITUDE_M, MAX_COORDINATE_M, MAX_CRUISE_SPEED_M_S, MAX_WAYPOINTS
 
 Waypoint = tuple[float, float, float, float | None]
 
