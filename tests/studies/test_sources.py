@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import pytest
 from sqlalchemy import select
 
@@ -33,14 +35,17 @@ class ListSource:
 
     prefix = "job:"
 
-    def __init__(self, n: int) -> None:
+    def __init__(self, n: int, on_dispatch: Callable[[int], None] | None = None) -> None:
         self.queued = [(f"job:{i}", _gains(), 40 + i) for i in range(n)]
         self.sent: dict[str, str] = {}
         self.accepted: dict[str, Outcome] = {}
         self.dispatches = 0
+        self.on_dispatch = on_dispatch
 
     def dispatch(self, executor: Executor) -> None:
         self.dispatches += 1
+        if self.on_dispatch is not None:
+            self.on_dispatch(self.dispatches)
         if self.queued:
             self.sent.update(executor.submit(_scenario(), self.queued, 1))
             self.queued = []
@@ -65,7 +70,17 @@ def test_outcomes_are_routed_to_their_source_by_prefix(sqlite_store: Store) -> N
     from worker.evaluate import evaluate_payload
 
     ex = InProcessExecutor(chunk_size=3)
-    src = ListSource(3)
+    # Every trial is held until the source is dispatched again (its second dispatch or later), so
+    # the study can only finish if dispatch also happens while a generation is in flight.
+    ex.script_if(lambda item: item[0].startswith("trial:"), HOLD)
+
+    def release_held(n: int) -> None:
+        if n >= 2:
+            for task in ex.sent:
+                if task.fate is HOLD:
+                    ex.release(task.task_id)
+
+    src = ListSource(3, release_held)
     assert isinstance(src, WorkSource)
     sid = _create(sqlite_store, short_spec("routed", "random", n=6, batch=3))
     assert Scheduler(sqlite_store, ex, sources=[src]).drive(sid) == "completed"
@@ -75,7 +90,7 @@ def test_outcomes_are_routed_to_their_source_by_prefix(sqlite_store: Store) -> N
         got = dict(src.accepted[f"job:{i}"].result or {})
         got.pop("wall_time_s"), ref.pop("wall_time_s")
         assert got == ref
-    assert src.dispatches >= 2  # dispatched again while the generations were in flight
+    assert src.dispatches >= 2
     trials = _trials(sqlite_store, sid)
     assert [t.status for t in trials] == ["complete"] * 6
 
