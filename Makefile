@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: setup test demo bench lint clean
+.PHONY: setup test demo bench lint typecheck clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -16,8 +16,12 @@ setup: $(STAMP)
 lint: setup
 	$(VENV)/bin/ruff check .
 
+typecheck: setup
+	$(VENV)/bin/mypy
+
 test: setup
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/mypy
 	$(VENV)/bin/pytest
 
 demo: setup
@@ -30,4 +34,4 @@ bench: setup
 	  echo "== $$f"; $(PY) $$f; done
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache benchmarks/results
+	rm -rf $(VENV) .pytest_cache .ruff_cache .mypy_cache benchmarks/results

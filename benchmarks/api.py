@@ -111,7 +111,7 @@ def free_port() -> int:
 
 
 def start_server(url: str, port: int) -> subprocess.Popen:
-    env = {**os.environ, "HUSHTUNE_DATABASE_URL": url, "HUSHTUNE_API_EVALUATION_WORKERS": "0"}
+    env = {**os.environ, "HUSHTUNE_DATABASE_URL": url}
     proc = subprocess.Popen(
         [sys.executable, "-m", "uvicorn", "--factory", "api.app:create_app", "--host", "127.0.0.1",
          "--port", str(port), "--log-level", "warning", "--no-access-log"],

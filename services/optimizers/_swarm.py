@@ -101,13 +101,14 @@ def crossover(p1: np.ndarray, p2: np.ndarray, rate: float, method: str,
     (probability 1 - rate) are copied.
     """
     P, d = p1.shape
-    do = rng.random(P) < rate
+    # Shapes as tuples: the same draws as a bare P, and numpy's stubs then type an array.
+    do = rng.random((P,)) < rate
     if method == "arithmetic":
-        lam = rng.random(P)[:, None]
+        lam = rng.random((P,))[:, None]
         c1 = lam * p1 + (1.0 - lam) * p2
         c2 = (1.0 - lam) * p1 + lam * p2
     else:
-        cut = rng.integers(1, d, size=P) if d > 1 else np.ones(P, np.int64)
+        cut = rng.integers(1, d, size=(P,)) if d > 1 else np.ones(P, np.int64)
         tail = np.arange(d)[None, :] >= cut[:, None]
         c1 = np.where(tail, p2, p1)
         c2 = np.where(tail, p1, p2)

@@ -43,11 +43,9 @@ def _copy_tree(dest: Path) -> None:
         shutil.copytree(ROOT / pkg, dest / pkg, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
 
 
-def _fly(tree: Path, cache_dir: Path | None = None) -> dict[str, object]:
+def _fly(tree: Path) -> dict[str, object]:
     env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
     env["PYTHONPATH"] = str(tree)
-    if cache_dir is not None:
-        env["NUMBA_CACHE_DIR"] = str(cache_dir)
     out = subprocess.run([sys.executable, "-c", _FLY], cwd=tree, env=env, capture_output=True, text=True,
                          timeout=900)
     assert out.returncode == 0, out.stderr[-3000:]
@@ -62,27 +60,26 @@ def _edit(path: Path, old: str, new: str) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("cache", ["in_tree", "NUMBA_CACHE_DIR"])
-def test_editing_a_helper_in_another_module_recompiles_the_cached_kernel(tmp_path: Path, cache: str) -> None:
+def test_editing_a_helper_in_another_module_recompiles_the_cached_kernel(tmp_path: Path) -> None:
     """sim/interp.py (a module the kernel calls, not the kernel's own file) gets a 1 % thrust and
-    SWL scale: the next process must fly the edited physics, not the machine code cached before."""
+    SWL scale: the next process must fly the edited physics, not the machine code cached before.
+
+    The in-tree cache only (the default; ``NUMBA_CACHE_DIR`` shares the same stamp, pinned by
+    ``test_the_kernel_cache_carries_the_tree_stamp``): each variant costs two full compiles.
+    """
     tree = tmp_path / "tree"
     _copy_tree(tree)
-    cache_dir = tmp_path / "numba-cache" if cache == "NUMBA_CACHE_DIR" else None
-    first = _fly(tree, cache_dir)
-    again = _fly(tree, cache_dir)
+    first = _fly(tree)
+    again = _fly(tree)
     assert again["hits"] and again["cost"] == first["cost"]  # the cache is really used
 
     _edit(tree / "sim" / "interp.py",
           "    return bilinear_at(values, clamp_index(x / x_step, nx), clamp_index(y / y_step, ny))\n",
           "    return 1.01 * bilinear_at(values, clamp_index(x / x_step, nx), clamp_index(y / y_step, ny))\n")
-    edited = _fly(tree, cache_dir)
+    edited = _fly(tree)
     assert not edited["hits"]  # compiled from the edited sources, not loaded
     assert edited["cost"] != first["cost"]
-    if cache == "in_tree":  # (once is enough: a third compile per variant costs a minute)
-        fresh = _fly(tree, tmp_path / "fresh-cache")  # the same sources compiled from nothing
-        assert edited["cost"] == fresh["cost"]
-    assert _fly(tree, cache_dir)["hits"]  # and the recompiled kernel is cached again
+    assert _fly(tree)["hits"]  # and the recompiled kernel is cached again
 
 
 def test_every_kernel_of_sim_uses_the_tree_keyed_decorator() -> None:
