@@ -160,7 +160,7 @@ def handle(args: argparse.Namespace) -> int:
     from services.catalog import prepare_warm_starts
     from services.executors import make_executor
     from services.store import StoreError, queries
-    from services.studies.scheduler import Scheduler
+    from services.studies.scheduler import Driven, Scheduler
     from services.studies.service import create_study, find_resumable, resume_study
 
     spec = build_spec(args)
@@ -208,12 +208,12 @@ def handle(args: argparse.Namespace) -> int:
     try:
         while True:
             outcome = scheduler.drive(study_id)
-            if outcome != "not_acquired" or scheduler.stop_event.is_set():
+            if outcome != Driven.NOT_ACQUIRED or scheduler.stop_event.is_set():
                 break
             with store.transaction() as s:
                 current = queries.get_study(s, study_id)
                 if current is None or current.status not in RUNNABLE_STUDY_STATUSES:
-                    outcome = current.status if current is not None else StudyStatus.FAILED
+                    outcome = Driven(current.status) if current is not None else Driven.FAILED
                     break  # another process finished (or paused) it meanwhile
             if not waited and not args.json:
                 print("waiting for the previous run's lease to expire...", file=sys.stderr)
@@ -223,11 +223,12 @@ def handle(args: argparse.Namespace) -> int:
         signal.signal(signal.SIGINT, previous)
         bar.close()
         executor.close()
-    if outcome in ("stopped", "paused") or (outcome == "not_acquired" and scheduler.stop_event.is_set()):
+    stopped = outcome == Driven.NOT_ACQUIRED and scheduler.stop_event.is_set()
+    if outcome in (Driven.STOPPED, Driven.PAUSED) or stopped:
         print(f"study {study_id} paused; run the same command again to resume", file=sys.stderr)
         return 130
     _report(store, study_id, args)
-    return 0 if outcome == StudyStatus.COMPLETED else 1
+    return 0 if outcome == Driven.COMPLETED else 1
 
 
 def report_data(store: Any, study_id: int) -> dict[str, Any]:

@@ -156,7 +156,7 @@ class Study(Base):
     scenario_key: Mapped[str] = mapped_column(String(64))
     seed: Mapped[int] = mapped_column(BigInteger)
     batch_size: Mapped[int] = mapped_column(Integer)
-    status: Mapped[str] = mapped_column(String(16), default="queued")
+    status: Mapped[str] = mapped_column(String(16), default=StudyStatus.QUEUED.value)
     stop_reason: Mapped[str | None] = mapped_column(String(64))
     error: Mapped[str | None] = mapped_column(Text)
     owner_key_id: Mapped[int | None] = mapped_column(ForeignKey("api_keys.id", ondelete="SET NULL"))
@@ -250,7 +250,7 @@ class Trial(_EvaluationColumns, Base):
     generation: Mapped[int] = mapped_column(Integer)
     gains: Mapped[list[float]] = mapped_column(JSON)
     seed: Mapped[int] = mapped_column(BigInteger)
-    status: Mapped[str] = mapped_column(String(16), default="pending")
+    status: Mapped[str] = mapped_column(String(16), default=TrialStatus.PENDING.value)
     attempts: Mapped[int] = mapped_column(Integer, default=0)
     # Dispatches that ended in an error or a missed deadline; at max_attempts the trial fails.
     failures: Mapped[int] = mapped_column(Integer, default=0)

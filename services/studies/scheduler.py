@@ -39,6 +39,7 @@ import time
 import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import Any
 
 import numpy as np
@@ -66,6 +67,20 @@ from services.studies.sharing import BASELINE_PREFIX, SharedExecutor, baseline_k
 from services.studies.spec import StudySpec, parse_spec
 
 log = logging.getLogger(__name__)
+
+
+class Driven(StrEnum):
+    """Why `Scheduler.drive` returned: the study's own end state, or the scheduler's reason to let go."""
+
+    NOT_ACQUIRED = "not_acquired"
+    """Another scheduler holds the lease."""
+    COMPLETED = StudyStatus.COMPLETED
+    PAUSED = StudyStatus.PAUSED
+    CANCELLED = StudyStatus.CANCELLED
+    FAILED = StudyStatus.FAILED
+    STOPPED = "stopped"
+    """`stop()` was called (the lease is released; the study paused if ``pause_on_stop``)."""
+    LOST_LEASE = "lost_lease"
 
 
 def trial_seed(study_seed: int, number: int, seeding: str) -> int:
@@ -206,7 +221,7 @@ class Scheduler:
                     self.shared.forget_own()
                     self.shared.idle(self.poll_interval_s)
                     break
-                if outcome != "not_acquired":
+                if outcome != Driven.NOT_ACQUIRED:
                     driven = True
                     break
             if not driven:
@@ -219,7 +234,7 @@ class Scheduler:
         self.stop_event.set()
 
     # ------------------------------------------------------------------ one study
-    def drive(self, study_id: int) -> str:
+    def drive(self, study_id: int) -> Driven:
         """Drive one study until it stops; return why.
 
         Returns:
@@ -237,16 +252,16 @@ class Scheduler:
                 log.warning("study %s: database unavailable (%s); recovering", study_id, exc)
                 self.shared.forget_own()
                 if self.shared.idle(backoff):
-                    return "stopped"
+                    return Driven.STOPPED
                 backoff = min(backoff * 2, 5.0)
             except leases.LeaseLost:
                 self.shared.forget_own()
-                return "lost_lease"
+                return Driven.LOST_LEASE
 
-    def _drive(self, study_id: int) -> str:
+    def _drive(self, study_id: int) -> Driven:
         with self.store.transaction(write=True) as s:
             if not leases.acquire(s, study_id, self.name, self.lease_ttl_s):
-                return "not_acquired"
+                return Driven.NOT_ACQUIRED
             study = s.get(Study, study_id)
             assert study is not None
             if study.started_at is None:
@@ -258,7 +273,7 @@ class Scheduler:
                 study.error = f"cannot start: {exc}"
                 study.finished_at = utcnow()
                 leases.release(s, study_id, self.name)
-                return "failed"
+                return Driven.FAILED
         self.shared.forget_own()
         while True:
             try:
@@ -268,7 +283,7 @@ class Scheduler:
             except Exception as exc:  # an optimizer or spec defect: fail this study, keep the scheduler
                 log.exception("study %s failed", study_id)
                 self._fail_study(ctx, f"{type(exc).__name__}: {exc}")
-                return "failed"
+                return Driven.FAILED
             if outcome is not None:
                 return outcome
 
@@ -309,7 +324,7 @@ class Scheduler:
             slots, max_attempts=self.max_attempts, deadline_s=self.batch_deadline_s, adoptable=adoptable
         )
 
-    def _step(self, ctx: _Ctx) -> str | None:
+    def _step(self, ctx: _Ctx) -> Driven | None:
         """One generation. Returns a stop reason, or None to go on.
 
         The tell of the previous generation, the budget check, the ask of the next
@@ -336,7 +351,7 @@ class Scheduler:
                     gen = self._generation([self._baseline_slot(study, ctx)])
                 elif reason is not None:
                     self._finish(s, study, StudyStatus.COMPLETED, reason)
-                    return "completed"
+                    return Driven.COMPLETED
                 else:
                     gen = self._ask(s, study, ctx, n)
             else:
@@ -387,26 +402,26 @@ class Scheduler:
             log.info("study %s: adopted %d trials in %d tasks of an earlier scheduler",
                      ctx.study_id, len(adopted), len(found))
 
-    def _control(self, s: Any, study: Study, ctx: _Ctx) -> str | None:
+    def _control(self, s: Any, study: Study, ctx: _Ctx) -> Driven | None:
         """React to pause, cancel or a stop request (inside a fenced transaction)."""
         if study.status == StudyStatus.QUEUED:
             study.status = StudyStatus.RUNNING  # resumed while we held the lease
         if study.status == StudyStatus.PAUSED:
             leases.release(s, study.id, self.name)
-            return "paused"
+            return Driven.PAUSED
         if study.status == StudyStatus.CANCELLED:
             self._cancel_outstanding(s, study)
             records.store_best_controller(s, study)
             leases.release(s, study.id, self.name)
-            return "cancelled"
+            return Driven.CANCELLED
         if study.status != StudyStatus.RUNNING:
             leases.release(s, study.id, self.name)
-            return study.status
+            return Driven(study.status)
         if self.stop_event.is_set():
             if self.pause_on_stop:
                 study.status = StudyStatus.PAUSED
             leases.release(s, study.id, self.name)
-            return "stopped"
+            return Driven.STOPPED
         return None
 
     @staticmethod
@@ -563,7 +578,7 @@ class Scheduler:
                     .execution_options(synchronize_session=False)
                 )
 
-    def _evaluate(self, ctx: _Ctx, gen: Generation) -> str | None:
+    def _evaluate(self, ctx: _Ctx, gen: Generation) -> Driven | None:
         """Wait until every slot of the generation is final; None, or a stop reason."""
         last_beat = time.monotonic()
         while not gen.done:
@@ -586,7 +601,7 @@ class Scheduler:
             self._send(ctx, gen, mark=True)
         return None
 
-    def _step_control(self, ctx: _Ctx) -> str | None:
+    def _step_control(self, ctx: _Ctx) -> Driven | None:
         with self.store.transaction(write=True) as s:
             study = self._fence(s, ctx)
             return self._control(s, study, ctx)
