@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import os
 import secrets
-from collections.abc import Iterator
-from contextlib import contextmanager
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager, nullcontext
+from pathlib import Path
+from typing import Any
 
 from sqlalchemy import create_engine, text
 from sqlalchemy.pool import NullPool
@@ -56,3 +58,31 @@ def migrated_store(url: str) -> Store:
     store = Store(url, check=False)
     upgrade(store.engine)
     return store
+
+
+@contextmanager
+def backend_store(
+    backend: str, tmp_path: Path, build: Callable[[str], Store] | None = None
+) -> Iterator[Store]:
+    """A store on a fresh SQLite file or a fresh PostgreSQL database, disposed afterwards.
+
+    Args:
+        backend: ``"sqlite"`` or ``"postgresql"`` (the parametrization of the store fixtures).
+        tmp_path: where the SQLite file goes.
+        build: makes the store from its URL (default :func:`migrated_store`, at the head revision).
+    """
+    import pytest
+
+    build = build or migrated_store
+    if backend == "sqlite":
+        url_cm: Any = nullcontext(f"sqlite:///{tmp_path / 'store.db'}")
+    else:
+        if not postgres_available():
+            pytest.skip("PostgreSQL is not running on 127.0.0.1:5432")
+        url_cm = fresh_postgres_url()
+    with url_cm as url:
+        store = build(url)
+        try:
+            yield store
+        finally:
+            store.dispose()

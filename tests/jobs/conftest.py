@@ -8,22 +8,13 @@ import pytest
 
 from services.store import Store
 from services.store.models import Controller
-from services.store.testing import fresh_postgres_url, migrated_store, postgres_available
+from services.store.testing import backend_store
 
 
 @pytest.fixture(params=["sqlite", pytest.param("postgresql", marks=pytest.mark.integration)])
 def store(request: pytest.FixtureRequest, tmp_path) -> Iterator[Store]:  # type: ignore[no-untyped-def]
-    if request.param == "sqlite":
-        s = migrated_store(f"sqlite:///{tmp_path / 'jobs.db'}")
+    with backend_store(request.param, tmp_path) as s:
         yield s
-        s.dispose()
-        return
-    if not postgres_available():
-        pytest.skip("PostgreSQL is not running on 127.0.0.1:5432")
-    with fresh_postgres_url() as url:
-        s = migrated_store(url)
-        yield s
-        s.dispose()
 
 
 def add_controller(store: Store, gains: list[float] | None = None, name: str = "manual") -> int:

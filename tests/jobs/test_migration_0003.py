@@ -11,7 +11,7 @@ from sqlalchemy import text
 
 from services.store import Store
 from services.store.migrate import alembic_config
-from services.store.testing import fresh_postgres_url, postgres_available
+from services.store.testing import backend_store
 
 NOW = dt.datetime(2026, 12, 1, 12, 0, 0)
 
@@ -25,17 +25,8 @@ def old_store(request: pytest.FixtureRequest, tmp_path) -> Iterator[Store]:  # t
         _migrate(store, "upgrade", "0002_study_baseline")
         return store
 
-    if request.param == "sqlite":
-        s = at_0002(f"sqlite:///{tmp_path / 'old.db'}")
+    with backend_store(request.param, tmp_path, at_0002) as s:
         yield s
-        s.dispose()
-        return
-    if not postgres_available():
-        pytest.skip("PostgreSQL is not running on 127.0.0.1:5432")
-    with fresh_postgres_url() as url:
-        s = at_0002(url)
-        yield s
-        s.dispose()
 
 
 def _migrate(store: Store, direction: str, revision: str) -> None:

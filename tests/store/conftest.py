@@ -7,19 +7,10 @@ from collections.abc import Iterator
 import pytest
 
 from services.store import Store
-from services.store.testing import fresh_postgres_url, migrated_store, postgres_available
+from services.store.testing import backend_store
 
 
 @pytest.fixture(params=["sqlite", pytest.param("postgresql", marks=pytest.mark.integration)])
 def store(request: pytest.FixtureRequest, tmp_path) -> Iterator[Store]:  # type: ignore[no-untyped-def]
-    if request.param == "sqlite":
-        s = migrated_store(f"sqlite:///{tmp_path / 'store.db'}")
+    with backend_store(request.param, tmp_path) as s:
         yield s
-        s.dispose()
-        return
-    if not postgres_available():
-        pytest.skip("PostgreSQL is not running on 127.0.0.1:5432")
-    with fresh_postgres_url() as url:
-        s = migrated_store(url)
-        yield s
-        s.dispose()
