@@ -16,14 +16,12 @@ from fastapi import APIRouter, Query, Response
 
 from api.deps import ControllerId, EvaluationId, ReadKey, StoreDep, WriteKey
 from api.errors import Conflict, NotFound, Unprocessable
+from api.present.evaluations import evaluation as present_evaluation
 from api.schemas.evaluations import (
     EvaluationCreate,
-    EvaluationIndicators,
-    EvaluationLinks,
     EvaluationPublic,
     EvaluationsPublic,
     NoiseMapPublic,
-    SeedResult,
     TracePublic,
 )
 from hushtune.errors import ConflictError, FieldError, NotFoundError
@@ -50,36 +48,6 @@ def _translated(query_fields: tuple[str, ...] = ()) -> Iterator[None]:
         raise Unprocessable(exc.reason, field=exc.field, location=location) from None
 
 
-def _public(view: queries.EvaluationView) -> EvaluationPublic:
-    base = f"/api/v1/evaluations/{view.id}"
-    return EvaluationPublic(
-        id=view.id,
-        controller_id=view.controller_id,
-        status=view.status,
-        mission=view.mission,
-        turbulence=view.turbulence,
-        seeds=view.seeds,
-        scenario_key=view.scenario_key,
-        cost=view.cost,
-        terms=view.terms,
-        indicators=EvaluationIndicators(
-            mission_time_s=view.mission_time_s,
-            mean_power_w=view.mean_power_w,
-            mean_swl_db=view.mean_swl_db,
-            mean_spl_receivers_db=view.mean_spl_receivers_db,
-            waypoints_reached=view.waypoints_reached,
-            n_waypoints=view.n_waypoints,
-            final_distance_m=view.final_distance_m,
-        ),
-        per_seed=[SeedResult(**asdict(p)) for p in view.per_seed],
-        error=view.error,
-        owner_key_id=view.owner_key_id,
-        created_at=view.created_at,
-        completed_at=view.completed_at,
-        links=EvaluationLinks(self=base, trace=f"{base}/trace", noise_map=f"{base}/noise-map"),
-    )
-
-
 @router.post("/controllers/{controller_id}/evaluations", status_code=202, response_model=EvaluationPublic)
 def create_evaluation(
     controller_id: ControllerId,
@@ -100,7 +68,7 @@ def create_evaluation(
             owner_key_id=principal.key_id,
         )
     response.headers["Location"] = f"/api/v1/evaluations/{view.id}"
-    return _public(view)
+    return present_evaluation(view)
 
 
 @router.get("/controllers/{controller_id}/evaluations", response_model=EvaluationsPublic)
@@ -115,7 +83,7 @@ def list_evaluations(
     with _translated(), store.transaction() as session:
         views, count = queries.list_evaluations(session, controller_id, limit, offset)
     return EvaluationsPublic(
-        data=[_public(v) for v in views],
+        data=[present_evaluation(v) for v in views],
         count=count,
         limit=limit,
         offset=offset,
@@ -127,7 +95,7 @@ def list_evaluations(
 def get_evaluation(evaluation_id: EvaluationId, store: StoreDep, principal: ReadKey) -> EvaluationPublic:
     """Status, cost terms and indicators (mean SPL at receivers, SWL, power, mission time)."""
     with _translated(), store.transaction() as session:
-        return _public(queries.get_evaluation(session, evaluation_id))
+        return present_evaluation(queries.get_evaluation(session, evaluation_id))
 
 
 @router.get("/evaluations/{evaluation_id}/trace", response_model=TracePublic)
