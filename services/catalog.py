@@ -94,6 +94,20 @@ def _insert_if_missing(
         log.info("seeding %r skipped: %s", name, exc)
 
 
+def check_name(name: str) -> None:
+    """Refuse an all-digit name: missions and controllers are looked up "by id or name", digits first.
+
+    ``GET /missions/{id_or_name}``, ``warm_start: {"controller": ...}`` given on the command line
+    as ``controller:REF`` and ``evaluate --gains controller:REF`` read digits as an id, so a
+    mission or controller named ``"42"`` could be created but never fetched by its name.
+
+    Raises:
+        FieldError: naming ``name``.
+    """
+    if name.isdigit():
+        raise FieldError("name", "must not be all digits (it would read as an id); add a letter")
+
+
 def create_mission(
     session: Session,
     *,
@@ -105,11 +119,13 @@ def create_mission(
     """Store a mission the simulator accepts (names are unique and cannot shadow the packaged ones).
 
     Raises:
-        FieldError: naming ``waypoints`` when the simulator refuses them.
+        FieldError: naming ``name`` when it is all digits (it would read as an id), or
+            ``waypoints`` when the simulator refuses them.
         NameTaken: the name is taken.
     """
     from services.studies.resolve import sim_mission
 
+    check_name(name)
     sim_mission(waypoints, name=name, field="waypoints")
     if queries.mission_named(session, name) is not None:
         raise NameTaken(f"a mission named {name!r} exists")
@@ -127,9 +143,10 @@ def create_controller(
     """Store a user's gain set (15 gains in ``GAIN_NAMES`` order).
 
     Raises:
-        FieldError: naming ``gains`` when there are not 15.
+        FieldError: naming ``name`` when it is all digits, or ``gains`` when there are not 15.
         NameTaken: the name is taken.
     """
+    check_name(name)
     if len(gains) != N_GAINS:
         raise FieldError("gains", f"expected {N_GAINS} gains, got {len(gains)}")
     if queries.controller_named(session, name) is not None:

@@ -7,7 +7,9 @@ adding a command never edits this file.
 
 The CLI is the composition root: it alone may import both ``api`` and the services, and
 nothing imports it. Errors of the ``hushtune.errors`` family (a ``FieldError`` naming the bad
-field, a missing study, an illegal transition) print one line and exit 2, like ``CliError``.
+field, a missing study, an illegal transition) print one line and exit 2, like ``CliError``; so do
+argument errors (``services.cli._args``: every value is checked by its argparse type) and a database
+that cannot be opened or reached. Anything else is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
@@ -27,9 +29,33 @@ def _one_line(exc: BaseException) -> str:
     return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
 
 
+def user_error(exc: BaseException) -> str | None:
+    """The one-line message of an error the user can fix, or None for a bug (keeps its traceback).
+
+    ``CliError`` and the ``hushtune.errors`` family say what is wrong; a store error or a
+    connection failure from SQLAlchemy (a server down, a file that cannot be opened) names the
+    database, since the command cannot do anything about it.
+    """
+    from sqlalchemy.exc import InterfaceError, OperationalError
+
+    from hushtune.errors import HushtuneError
+    from services.store import StoreError
+
+    if isinstance(exc, CliError | HushtuneError):
+        # A FieldError reads "field: reason"; not-found and conflict errors name their object.
+        return _one_line(exc)
+    if isinstance(exc, StoreError):
+        return f"database: {_one_line(exc)}"
+    if isinstance(exc, OperationalError | InterfaceError):
+        return f"cannot reach the database: {_one_line(exc.orig or exc)}"
+    return None
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Build the top-level parser with every discovered sub-command."""
-    parser = argparse.ArgumentParser(prog="hushtune", description="Noise-aware quadrotor PID tuning.")
+    from services.cli._args import CliParser
+
+    parser = CliParser(prog="hushtune", description="Noise-aware quadrotor PID tuning.")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
         if info.name.startswith("_"):
@@ -49,13 +75,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if func is None:
         parser.print_help()
         return 2
-    from hushtune.errors import HushtuneError
-
     try:
         return int(func(args) or 0)
-    except (CliError, HushtuneError) as exc:
-        # A FieldError reads "field: reason"; not-found and conflict errors name their object.
-        print(f"hushtune {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+    except Exception as exc:
+        message = user_error(exc)
+        if message is None:
+            raise
+        print(f"hushtune {args.command}: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"hushtune {args.command}: interrupted", file=sys.stderr)

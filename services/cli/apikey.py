@@ -10,35 +10,36 @@ import json
 from typing import Any
 
 from services.cli import CliError
+from services.cli._args import database_url, text
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("apikey", help="create, revoke or list API keys")
-    parser.add_argument("--db", help="database URL (default: HUSHTUNE_DATABASE_URL)")
+    parser.add_argument("--db", type=database_url, help="database URL (default: HUSHTUNE_DATABASE_URL)")
     sub = parser.add_subparsers(dest="apikey_command", metavar="ACTION", required=True)
     create = sub.add_parser("create", help="create a key and print it once")
-    create.add_argument("--name", required=True, help="who or what the key is for")
+    create.add_argument("--name", required=True, type=text(100), help="who or what the key is for")
     create.add_argument(
-        "--scopes", default="read", help="comma-separated: read, write, admin (default: read)"
+        "--scopes", default="read", type=text(100), help="comma-separated: read, write, admin (default: read)"
     )
     create.add_argument("--json", action="store_true", help="print JSON")
     revoke = sub.add_parser("revoke", help="revoke a key (by id, prefix or name)")
-    revoke.add_argument("key", help="id, prefix or name of the key")
+    revoke.add_argument("key", type=text(100), help="id, prefix or name of the key")
     lst = sub.add_parser("list", help="list keys (never the keys themselves)")
     lst.add_argument("--json", action="store_true", help="print JSON")
     for sub_parser in (create, revoke, lst):
         # Also accepted after the action (`hushtune apikey create --db URL ...`).
-        sub_parser.add_argument("--db", default=argparse.SUPPRESS, help="database URL")
+        sub_parser.add_argument("--db", type=database_url, default=argparse.SUPPRESS, help="database URL")
     parser.set_defaults(func=handle)
 
 
 def _store(url: str | None) -> Any:
-    from services.settings import get_settings
+    from services.cli._common import base_settings
     from services.store import SchemaMismatch, StoreError, open_store
 
     try:
         # A key for a brand-new embedded database is a normal first step: create its schema.
-        return open_store(url or get_settings().database_url, create_if_blank=True)
+        return open_store(url or base_settings().database_url, create_if_blank=True)
     except SchemaMismatch as exc:
         raise CliError(str(exc)) from None
     except (StoreError, ValueError) as exc:

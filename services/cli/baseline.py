@@ -18,6 +18,7 @@ import json
 from typing import Any
 
 from services.cli import CliError
+from services.cli._args import int_in, text
 from services.cli._common import add_db_argument, open_database, settings_for
 
 
@@ -33,8 +34,9 @@ def register(subparsers: Any) -> None:
     zn.add_argument("--hold", choices=("tuned", "manual"), default="tuned",
                     help="gains of the other loops while one is tested: already-tuned inner loops use their "
                          "new gains (tuned, default) or everything else stays manual")
-    zn.add_argument("--bisections", type=int, default=10, help="bisection steps per loop (default 10)")
-    zn.add_argument("--mission", default="training_composite",
+    zn.add_argument("--bisections", type=int_in(0, 40), default=10,
+                    help="bisection steps per loop, 0 to 40 (default 10)")
+    zn.add_argument("--mission", default="training_composite", type=text(200),
                     help="mission for the cost (default training_composite)")
     zn.add_argument("--json", action="store_true", help="print JSON")
     zn.add_argument("--save", action="store_true",
@@ -53,8 +55,6 @@ def handler(args: argparse.Namespace) -> int:
     from sim.gains import named_gains
     from sim.params import Scenario
 
-    if not 0 <= args.bisections <= 40:
-        raise CliError("--bisections must be between 0 and 40")
     if args.save and (args.hold != "tuned" or args.bisections != 10):
         raise CliError("--save stores the default procedure only (--hold tuned, --bisections 10)")
     store = open_database(settings_for(args).database_url, create_if_blank=True) if args.save else None

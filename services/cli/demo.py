@@ -41,6 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run_demo() -> int:
     """Run the demo study and return the CLI's exit code."""
+    from services.cli import CliError
     from services.cli import main as cli_main
 
     db_path = Path(os.environ.get("HUSHTUNE_DEMO_DB", "hushtune-demo.db")).resolve()
@@ -48,7 +49,10 @@ def run_demo() -> int:
         Path(f"{db_path}{suffix}").unlink(missing_ok=True)
     print("hushtune demo: GWO on training_composite, warm start = manual gains, embedded SQLite + local pool")
     _rotor_summary()
-    evaluations = int(os.environ.get("HUSHTUNE_DEMO_EVALS", DEMO_EVALUATIONS))
+    raw = os.environ.get("HUSHTUNE_DEMO_EVALS", str(DEMO_EVALUATIONS))
+    if not (raw.strip().isascii() and raw.strip().isdigit() and 1 <= int(raw) <= 1_000_000):
+        raise CliError(f"HUSHTUNE_DEMO_EVALS: must be an integer in [1, 1000000], got {raw!r}")
+    evaluations = int(raw)
     started = time.perf_counter()
     code = cli_main(
         [

@@ -1,22 +1,35 @@
-"""``hushtune evaluate``: fly one gain set on one mission and print the cost decomposition.
+"""``hushtune evaluate``: fly one gain set on one scenario and print the cost decomposition.
 
 Examples::
 
     hushtune evaluate --gains manual --mission training_composite
     hushtune evaluate --gains "[0.7,0.01,0.09, 0.7,0,0.1, 20,1,0.01, 1,0.01,0.01, 150,10,1]" --json
     hushtune evaluate --gains best.json --mission my_mission.json --turbulence --seed 3
+    hushtune evaluate --turbulence --turbulence-settings '{"w20_knots": 30}' --cost-weights '{"noise": 2}'
+    hushtune evaluate --scenario-of study:7 --trial best      # the study's best, bit for bit
+    hushtune evaluate --scenario-of study:7                   # its baseline (warm start, trial 0's seed)
+
+The scenario is resolved as the API resolves a controller evaluation
+(``services.jobs.queries.evaluation_scenario``, i.e. ``services.studies.resolve.build_scenario``), so
+every setting a study can have is accepted here with the same checks. ``--scenario-of study:ID``
+takes the scenario stored with the study instead (mission, turbulence, cost weights and every
+other part of ``sim.params.Scenario``, so a physics preset stored there comes along too), and
+the seed the study flew: trial ``--trial N`` (or ``best``) and its gains, else the baseline's.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from services.cli import CliError
+from services.cli import CliError, _args
+from services.cli._common import add_db_argument, open_database, settings_for
+from services.cli._scenario import add_scenario_arguments, scenario_fields, scenario_given
 
 _INDICATORS = (
     ("mission_time_s", "mission time", "s"),
@@ -28,43 +41,78 @@ _INDICATORS = (
     ("peak_swl_db", "peak source SWL", "dB"),
     ("vinf_clamped_steps", "V_inf clamped steps", ""),
 )
+MAX_GAIN = 1e6
+"""Largest gain accepted (the cap of a warm start, ``services.studies.spec.MAX_GAIN``)."""
+
+
+def _study_ref(value: str) -> int:
+    """``study:ID`` -> ID."""
+    kind, sep, ref = value.partition(":")
+    if kind != "study" or not sep:
+        raise argparse.ArgumentTypeError(f"must be study:ID, got {value!r}")
+    try:
+        return _args.row_id(ref)
+    except argparse.ArgumentTypeError as exc:
+        raise argparse.ArgumentTypeError(f"study:ID: the id {exc}") from None
+
+
+def _trial_ref(value: str) -> int | str:
+    if value == "best":
+        return value
+    return _args.int_in(0, _args.MAX_ROW_ID)(value)
 
 
 def register(subparsers: Any) -> None:
     """Add the ``evaluate`` sub-command."""
-    p = subparsers.add_parser("evaluate", help="simulate a gain set on a mission and print its cost terms",
-                              description="Simulate one PID gain set on a mission (paper Eq. 17 cost).")
-    p.add_argument("--gains", default="manual",
-                   help="manual | manual-damped | companion-gwo | path to a JSON file | '[15 numbers]'")
-    p.add_argument("--mission", default="training_composite",
-                   help="training_composite | unseen_test | path to a JSON mission file")
-    p.add_argument("--turbulence", action="store_true", help="Dryden turbulence on")
-    p.add_argument("--seed", type=int, default=0, help="turbulence seed (default 0)")
-    p.add_argument("--rotor-model", default=None, help="rotor table kind (default: the scenario's)")
+    p = subparsers.add_parser("evaluate", help="simulate a gain set on a scenario and print its cost terms",
+                              description="Simulate one PID gain set on a scenario (paper Eq. 17 cost).")
+    p.add_argument("--gains", default=None, type=_args.text(100_000),
+                   help="manual (default) | manual-damped | companion-gwo | controller:ID-or-NAME | "
+                        "a JSON file | '[15 numbers]'")
+    add_scenario_arguments(p)
+    p.add_argument("--seed", type=_args.seed, default=None,
+                   help="turbulence seed (default 0); with --trial N, the study seed trial N's seed is "
+                        "derived from (--seeding)")
+    p.add_argument("--trial", type=_trial_ref, default=None, metavar="N|best",
+                   help="fly with the seed of trial N (the scheduler's rule); with --scenario-of, trial N's "
+                        "stored seed and gains (best: the study's best trial)")
+    p.add_argument("--scenario-of", type=_study_ref, default=None, metavar="study:ID",
+                   help="the scenario stored with a study, and the seed it flew (baseline or --trial)")
+    p.add_argument("--rotor-model", default=None, choices=["surrogate", "bemt"],
+                   help="rotor table kind (default: the scenario's)")
+    add_db_argument(p)
     p.add_argument("--json", action="store_true", help="print the Evaluation as JSON")
     p.set_defaults(func=handler)
 
 
-def _parse_gains(text: str) -> np.ndarray:
-    from sim.gains import GAIN_NAMES, GAIN_SET_NAMES, N_GAINS, named_gains
+def check_gains(data: Any, where: str) -> np.ndarray:
+    """A 15-vector of finite gains in [0, 1e6]; raises ``CliError`` naming ``where``."""
+    from sim.gains import GAIN_NAMES, N_GAINS
+
+    if not isinstance(data, list) or len(data) != N_GAINS or not all(
+            isinstance(v, int | float) and not isinstance(v, bool) for v in data):
+        raise CliError(f"{where}: need a list of {N_GAINS} numbers in the order {', '.join(GAIN_NAMES)}")
+    for name, v in zip(GAIN_NAMES, data, strict=True):
+        if not (np.isfinite(v) and 0.0 <= v <= MAX_GAIN):
+            raise CliError(f"{where}: {name} must be a finite number in [0, {MAX_GAIN:g}], got {v!r}")
+    return np.array(data, dtype=np.float64)
+
+
+def _parse_gains(text: str, store: Any = None) -> np.ndarray:
+    from sim.gains import GAIN_NAMES, GAIN_SET_NAMES, named_gains
 
     if text in GAIN_SET_NAMES:
         return named_gains(text)
     stripped = text.strip()
+    if stripped.startswith("controller:"):
+        return _controller_gains(stripped.split(":", 1)[1], store)
     if stripped.startswith("["):
-        try:
-            data: Any = json.loads(stripped)
-        except json.JSONDecodeError as exc:
-            raise CliError(f"--gains: not a JSON list of {N_GAINS} numbers ({exc.msg})") from exc
+        data: Any = _args.parse_json(stripped, "--gains")
+    elif not Path(text).exists() and not text.endswith(".json") and "/" not in text:
+        raise CliError(f"--gains: {text!r} is neither a named set ({', '.join(GAIN_SET_NAMES)}), "
+                       "controller:ID, a JSON list, nor a .json file")
     else:
-        path = Path(text)
-        if not path.is_file():
-            raise CliError(f"--gains: {text!r} is neither a named set ({', '.join(GAIN_SET_NAMES)}), "
-                           "a JSON list, nor a file")
-        try:
-            data = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise CliError(f"--gains: cannot read {text}: {exc}") from exc
+        data = _args.read_json_file(text, "--gains")
         if isinstance(data, dict) and "gains" in data:
             data = data["gains"]
         if isinstance(data, dict):
@@ -72,67 +120,141 @@ def _parse_gains(text: str) -> np.ndarray:
             if missing:
                 raise CliError(f"--gains: {text} lacks {', '.join(missing)}")
             data = [data[n] for n in GAIN_NAMES]
-    if not isinstance(data, list) or len(data) != N_GAINS or not all(
-            isinstance(v, int | float) and not isinstance(v, bool) for v in data):
-        raise CliError(f"--gains: need a list of {N_GAINS} numbers in the order {', '.join(GAIN_NAMES)}")
-    return np.array(data, dtype=np.float64)
+    return check_gains(data, "--gains")
 
 
-def _parse_mission(text: str) -> Any:
-    from sim.missions import MISSION_NAMES, Mission, load_mission
+def _controller_gains(ref: str, store: Any) -> np.ndarray:
+    from services.store import queries
 
-    if text in MISSION_NAMES:
-        return load_mission(text)
-    path = Path(text)
-    if not path.is_file():
-        raise CliError(f"--mission: {text!r} is neither {' nor '.join(MISSION_NAMES)} nor a file")
+    if store is None:
+        raise CliError("--gains controller:...: needs the database (--db)")
+    key: int | str = int(ref) if ref.isascii() and ref.isdigit() and len(ref) <= 10 else ref
+    with store.transaction() as s:
+        row = queries.find_controller(s, key)
+        if row is None:
+            raise CliError(f"--gains: no controller {ref!r}")
+        return check_gains([float(g) for g in row.gains], f"--gains controller {ref}")
+
+
+def _stored(args: argparse.Namespace, store: Any) -> tuple[dict[str, Any], list[float], int, str]:
+    """``--scenario-of``: the study's scenario, the gains and seed to fly, and what they are."""
+    from sqlalchemy import select
+
+    from services.optimizers.box import MANUAL_GAINS
+    from services.store import queries
+    from services.store.models import Trial
+    from services.studies.scheduler import trial_seed
+    from services.studies.service import get_study
+
+    with store.transaction() as s:
+        study = get_study(s, args.scenario_of)  # StudyNotFound: one line, exit 2
+        seeding = str(((study.spec or {}).get("turbulence") or {}).get("seeding", "common"))
+        if args.trial is not None:
+            if args.trial == "best":
+                trial = queries.best_trial(s, study.id)
+            else:
+                trial = s.scalar(select(Trial).where(Trial.study_id == study.id, Trial.number == args.trial))
+            if trial is None:
+                which = "no completed trial" if args.trial == "best" else f"no trial {args.trial}"
+                raise CliError(f"--trial: study {study.id} has {which}")
+            return dict(study.scenario), [float(g) for g in trial.gains], int(trial.seed), (
+                f"study {study.id} trial {trial.number}")
+        base = study.baseline or {}
+        if base.get("gains") is not None and base.get("seed") is not None:
+            return dict(study.scenario), [float(g) for g in base["gains"]], int(base["seed"]), (
+                f"study {study.id} baseline ({base.get('source')})")
+        gains = study.warm_start_gains if study.warm_start_gains is not None else list(MANUAL_GAINS)
+        seed = trial_seed(int(study.seed), 0, seeding)
+        return dict(study.scenario), [float(g) for g in gains], seed, f"study {study.id} baseline"
+
+
+def store_needed(args: argparse.Namespace) -> bool:
+    """Whether the options name a stored row (a controller) that only the database holds."""
+    return (args.gains or "").startswith("controller:")
+
+
+def resolve(args: argparse.Namespace) -> tuple[Any, np.ndarray, int, str]:
+    """The ``Scenario``, gains and seed the options describe, and a label of where they came from."""
+    from services.jobs.queries import evaluation_scenario
+    from services.studies.scheduler import trial_seed
+    from sim.missions import MISSION_NAMES
+    from sim.params import Scenario
+
+    store = None
     try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise CliError(f"--mission: cannot read {text}: {exc}") from exc
+        if args.scenario_of is not None:
+            mixed = scenario_given(args)
+            if mixed:
+                raise CliError(f"--scenario-of: takes the study's scenario; drop {', '.join(mixed)}")
+            store = open_database(settings_for(args).database_url)
+            scenario_dict, stored_gains, seed, label = _stored(args, store)
+            if args.gains is None:
+                gains = check_gains(stored_gains, label)
+            else:
+                gains = _parse_gains(args.gains, store)
+            if args.seed is not None:
+                seed, label = args.seed, f"{label}, seed {args.seed} given"
+        else:
+            if args.trial == "best":
+                raise CliError("--trial: best needs --scenario-of study:ID")
+            fields = scenario_fields(args)
+            mission = fields["mission"]
+            needs_db = (isinstance(mission, str) and mission not in MISSION_NAMES) or store_needed(args)
+            if needs_db:
+                try:
+                    store = open_database(settings_for(args).database_url)
+                except CliError:
+                    if args.db is not None or store_needed(args):
+                        raise
+                    # No database to look a name up in: the name is then simply unknown (FieldError).
+            with (store.transaction() if store is not None else nullcontext()) as session:
+                scenario_dict = evaluation_scenario(
+                    session, mission, fields["turbulence"], fields.get("cost_weights")
+                )
+            gains = _parse_gains(args.gains or "manual", store)
+            seed = 0 if args.seed is None else args.seed
+            label = "scenario from the options"
+            if args.trial is not None:
+                seeding = fields["turbulence"]["seeding"]
+                seed, label = trial_seed(seed, int(args.trial), seeding), f"trial {args.trial} ({seeding})"
+    finally:
+        if store is not None:
+            store.dispose()
     try:
-        if isinstance(data, list):
-            return Mission.from_waypoints(data, name=path.stem)
-        if isinstance(data, dict):
-            data.setdefault("name", path.stem)
-            return Mission.from_dict(data)
-    except (ValueError, TypeError) as exc:
-        raise CliError(f"--mission: {exc}") from exc
-    raise CliError("--mission: the file must hold a waypoint list or {\"waypoints\": [...]}")
+        scenario = Scenario.from_dict(scenario_dict)
+    except (TypeError, ValueError) as exc:
+        raise CliError(f"--scenario-of: the stored scenario does not load: {exc}") from None
+    if args.rotor_model:
+        scenario = scenario.replace(rotor_model=args.rotor_model)
+    return scenario, gains, seed, label
 
 
 def handler(args: argparse.Namespace) -> int:
     """Run the evaluation and print it."""
     from sim.engine import evaluate
-    from sim.params import Scenario
 
-    gains = _parse_gains(args.gains)
-    mission = _parse_mission(args.mission)
-    if args.seed < 0:
-        raise CliError("--seed must be >= 0")
-    scenario = Scenario.default(mission, turbulence=args.turbulence)
-    if args.rotor_model:
-        scenario = scenario.replace(rotor_model=args.rotor_model)
+    scenario, gains, seed, label = resolve(args)
     try:
-        ev = evaluate(gains[None, :], scenario, np.array([args.seed]))[0]
+        ev = evaluate(gains[None, :], scenario, np.array([seed]))[0]
     except (FileNotFoundError, ImportError) as exc:
         raise CliError(f"model data missing: {exc}") from exc
+    turbulence = bool(scenario.turbulence.enabled)
     if args.json:
-        print(json.dumps({"mission": mission.name, "turbulence": bool(args.turbulence), **ev.to_dict()},
-                         indent=1))
+        print(json.dumps({"mission": scenario.mission.name, "turbulence": turbulence, "seed": seed,
+                          "scenario_key": scenario.key(), **ev.to_dict()}, indent=1))
         return 0
-    turb = f"on (seed {args.seed})" if args.turbulence else "off"
-    print(f"mission {mission.name}, turbulence {turb}")
+    turb = f"on (seed {seed})" if turbulence else "off"
+    print(f"mission {scenario.mission.name}, turbulence {turb}, {label}")
     print(f"{'term':22s} {'raw':>14s} {'weighted':>10s}")
     for name, value in ev.terms.items():
         print(f"{name:22s} {ev.raw[name]:14.6g} {value:10.2f}")
     print(f"{'total cost':22s} {'':14s} {ev.cost:10.2f}")
-    for key, label, unit in _INDICATORS:
+    for key, text, unit in _INDICATORS:
         v = ev.metrics[key]
         if key == "waypoints_reached":
-            text = f"{int(v)} / {int(ev.metrics['n_waypoints'])}"
+            shown = f"{int(v)} / {int(ev.metrics['n_waypoints'])}"
         else:
-            text = f"{v:.2f} {unit}"
-        print(f"{label:22s} {text}")
+            shown = f"{v:.2f} {unit}"
+        print(f"{text:22s} {shown}")
     print(f"{'abort reason':22s} {ev.abort_reason or '-'}")
     return 0

@@ -14,6 +14,7 @@ import logging
 import signal
 from typing import Any
 
+from services.cli import _args
 from services.cli._common import add_db_argument, open_database, settings_for
 
 
@@ -23,14 +24,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_db_argument(p)
     p.add_argument("--executor", choices=["local", "celery"], help="default: HUSHTUNE_EXECUTOR or local")
-    p.add_argument("--broker", help="Celery broker URL (default: HUSHTUNE_BROKER_URL)")
-    p.add_argument("--workers", type=int, help="local pool size")
-    p.add_argument("--chunk-size", type=int, help="candidates per task")
-    p.add_argument("--name", help="scheduler name recorded on leases and trials")
+    p.add_argument("--broker", type=_args.broker_url, help="Celery broker URL (default: HUSHTUNE_BROKER_URL)")
+    p.add_argument("--workers", type=_args.workers, help="local pool size")
+    p.add_argument("--chunk-size", type=_args.chunk_size, help="candidates per task")
+    p.add_argument("--name", type=_args.text(100), help="scheduler name recorded on leases and trials")
     p.add_argument("--until-idle", action="store_true", help="exit when no runnable study is left")
-    p.add_argument("--max-runtime", type=float, metavar="S", help="exit after S seconds (between studies)")
-    p.add_argument("--study", type=int, action="append", help="only this study (repeatable)")
-    p.add_argument("--log-level", default="INFO")
+    p.add_argument(
+        "--max-runtime", type=_args.seconds, metavar="S", help="exit after S seconds (between studies)"
+    )
+    p.add_argument("--study", type=_args.row_id, action="append", help="only this study (repeatable)")
+    p.add_argument("--log-level", type=_args.log_level, default="INFO")
     p.set_defaults(func=handle)
 
 

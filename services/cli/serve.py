@@ -13,42 +13,59 @@ from __future__ import annotations
 import argparse
 import logging
 import threading
+from typing import Any
 
-from services.cli import CliError
+from services.cli import CliError, _args
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "serve", help="run the REST API and dashboard (embedded: plus scheduler and pool)"
     )
-    p.add_argument("--host", help="bind address (default: HUSHTUNE_HOST or 127.0.0.1)")
-    p.add_argument("--port", type=int, help="bind port (default: HUSHTUNE_PORT or 8000)")
-    p.add_argument("--db", metavar="URL", help="database URL (default: HUSHTUNE_DATABASE_URL)")
+    p.add_argument("--host", type=_args.text(253), help="bind address (default: HUSHTUNE_HOST or 127.0.0.1)")
+    p.add_argument("--port", type=_args.port, help="bind port (default: HUSHTUNE_PORT or 8000)")
+    p.add_argument(
+        "--db", metavar="URL", type=_args.database_url, help="database URL (default: HUSHTUNE_DATABASE_URL)"
+    )
     p.add_argument(
         "--mode",
         choices=["auto", "embedded", "distributed"],
         default="auto",
         help="embedded: API + scheduler + local pool; distributed: API only (auto: embedded on SQLite)",
     )
-    p.add_argument("--workers", type=int, help="local pool size in embedded mode (default: one per core)")
+    p.add_argument(
+        "--workers", type=_args.workers, help="local pool size in embedded mode (default: one per core)"
+    )
     p.add_argument("--public-read", action="store_true", help="allow GET requests without a key")
-    p.add_argument("--log-level", default="info")
+    p.add_argument("--log-level", type=_args.log_level, default="INFO")
     p.set_defaults(func=handle)
 
 
 def _settings(args: argparse.Namespace):
-    from api.settings import ApiSettings, get_api_settings
+    from pydantic import ValidationError
 
-    values = get_api_settings().model_dump()
+    from api.settings import ApiSettings
+    from services.cli._args import check_sqlite_directory
+    from services.cli._common import base_settings, settings_error
+
+    values = base_settings(ApiSettings).model_dump()
+    given = set()
     for field, value in (("host", args.host), ("port", args.port), ("database_url", args.db)):
         if value is not None:
             values[field] = value
+            given.add(field)
     if args.public_read:
         values["api_public_read"] = True
     try:
-        return ApiSettings(**values)
-    except ValueError as exc:
-        raise CliError(str(exc).splitlines()[0]) from None
+        settings = ApiSettings(**values)
+    except ValidationError as exc:
+        raise settings_error(exc, from_flags=given) from None
+
+    def _no_directory(reason: str) -> Any:
+        raise CliError(f"database: {reason}")
+
+    check_sqlite_directory(settings.database_url, _no_directory)
+    return settings
 
 
 def handle(args: argparse.Namespace) -> int:

@@ -6,7 +6,8 @@ import argparse
 import json
 from typing import Any
 
-from services.cli import CliError
+from hushtune.names import StudyStatus
+from services.cli._args import int_in, row_id
 from services.cli._common import add_db_argument, open_database, settings_for
 
 
@@ -15,13 +16,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sub = parser.add_subparsers(dest="studies_command", metavar="ACTION", required=True)
     ls = sub.add_parser("list", help="studies, newest first")
     add_db_argument(ls)
-    ls.add_argument("--status", help="only studies with this status")
-    ls.add_argument("--limit", type=int, default=50)
+    ls.add_argument("--status", choices=[str(s) for s in StudyStatus], help="only studies with this status")
+    ls.add_argument(
+        "--limit", type=int_in(1, 1000), default=50, help="at most this many, 1 to 1000 (default 50)"
+    )
     ls.add_argument("--json", action="store_true")
     ls.set_defaults(func=_list)
     for action in ("show", "pause", "resume", "cancel"):
         p = sub.add_parser(action, help=f"{action} a study")
-        p.add_argument("study_id", type=int)
+        p.add_argument("study_id", type=row_id)
         add_db_argument(p)
         p.add_argument("--json", action="store_true")
         p.set_defaults(func=_show if action == "show" else _control, action=action)
@@ -52,8 +55,6 @@ def _row(study: Any) -> dict[str, Any]:
 def _list(args: argparse.Namespace) -> int:
     from services.store.queries import list_studies
 
-    if not 1 <= args.limit <= 1000:
-        raise CliError(f"--limit must be in [1, 1000], got {args.limit}")
     store = open_database(settings_for(args).database_url)
     with store.transaction() as s:
         rows, total = list_studies(s, status=args.status, limit=args.limit)

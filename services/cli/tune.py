@@ -21,8 +21,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from services.cli import CliError
+from services.cli import CliError, _args
 from services.cli._common import add_db_argument, open_database, settings_for
+from services.cli._scenario import add_scenario_arguments, scenario_fields
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -30,46 +31,48 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--spec", metavar="FILE", help="a StudySpec JSON file (other study options are then ignored)"
     )
-    p.add_argument("--name", help="study name (default: derived from the options)")
+    p.add_argument("--name", type=_args.text(200), help="study name (default: derived from the options)")
     p.add_argument(
         "--algorithm", default="gwo", help="random, ga, pso, gwo, bo, cmaes, sac, td3 (default gwo)"
     )
-    p.add_argument("--settings", metavar="JSON", help="algorithm settings, e.g. '{\"population\": 20}'")
-    p.add_argument("--mission", default="training_composite", help="mission name or a JSON file of waypoints")
+    p.add_argument(
+        "--settings",
+        metavar="JSON",
+        help="algorithm settings as JSON or a JSON file, e.g. '{\"population\": 20}'",
+    )
     p.add_argument(
         "--warm-start",
         default="manual",
+        type=_args.text(1000),
         help="manual, manual-damped, companion-gwo, ziegler-nichols, controller:ID, 15 comma-separated gains "
         "or none",
     )
     p.add_argument(
         "--box", default="bounded", choices=["bounded", "wide"], help="search box (default bounded)"
     )
+    # Spec fields are parsed by type here and range-checked by parse_spec (the REST path), which
+    # names them by their spec field (budget.max_evaluations, seed, batch_size).
     p.add_argument("--max-evals", type=int, help="evaluation budget")
     p.add_argument("--max-seconds", type=float, help="active wall-time budget [s], summed across restarts")
     p.add_argument("--target-cost", type=float, help="stop when the best cost reaches this")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--batch-size", type=int, help="candidates per generation (default: population or 8)")
-    p.add_argument("--turbulence", action="store_true", help="fly through Dryden turbulence")
-    p.add_argument("--seeding", choices=["common", "per_trial"], default="common")
+    add_scenario_arguments(p)
     add_db_argument(p)
     p.add_argument("--executor", choices=["local", "celery"], help="default: HUSHTUNE_EXECUTOR or local")
-    p.add_argument("--workers", type=int, help="local pool size (default: one per core)")
-    p.add_argument("--chunk-size", type=int, help="candidates per task")
+    p.add_argument("--workers", type=_args.workers, help="local pool size (default: one per core)")
+    p.add_argument("--chunk-size", type=_args.chunk_size, help="candidates per task")
     p.add_argument("--json", action="store_true", help="print the result as JSON (no progress bar)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=handle)
 
 
 def build_spec(args: argparse.Namespace) -> Any:
-    """The `StudySpec` the options describe; raises CliError on bad input."""
+    """The `StudySpec` the options describe; raises CliError or FieldError on bad input."""
     from services.studies.spec import parse_spec
 
     if args.spec:
-        try:
-            data = json.loads(Path(args.spec).read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise CliError(f"--spec: cannot read {args.spec}: {exc}") from None
+        data = _args.read_json_file(args.spec, "--spec")
     else:
         budget: dict[str, Any] = {}
         if args.max_evals is not None:
@@ -83,11 +86,10 @@ def build_spec(args: argparse.Namespace) -> Any:
         data = {
             "name": args.name or _default_name(args),
             "algorithm": args.algorithm,
-            "settings": _json_arg(args.settings, "--settings") if args.settings else {},
+            "settings": _args.json_or_file(args.settings, "--settings") if args.settings else {},
             "search_box": args.box,
             "warm_start": _warm_start(args.warm_start),
-            "mission": _mission(args.mission),
-            "turbulence": {"enabled": bool(args.turbulence), "seeding": args.seeding},
+            **scenario_fields(args),
             "budget": budget,
             "seed": args.seed,
         }
@@ -96,16 +98,30 @@ def build_spec(args: argparse.Namespace) -> Any:
     return parse_spec(data)  # a FieldError prints as one line naming the field (exit 2)
 
 
+def check_offline(spec: Any) -> None:
+    """Every check of the spec that needs no database, run before the database is opened.
+
+    The scenario, the warm start and the optimizer settings are resolved by the same functions
+    ``create_study`` calls; only what names a stored row (a stored mission, a controller, the
+    Ziegler-Nichols gains) waits for the database. So a typo never creates a database file, let
+    alone a study.
+    """
+    from services.studies.resolve import build_scenario, resolve_warm_start
+    from services.studies.service import check_optimizer
+    from sim.missions import MISSION_NAMES
+
+    if not isinstance(spec.mission, str) or spec.mission in MISSION_NAMES:
+        build_scenario(spec)
+    ws = spec.warm_start
+    stored = ws == "ziegler-nichols" or not (ws is None or isinstance(ws, str | list))  # a ControllerRef
+    # A stored warm start is checked with the real gains by create_study; settings do not depend on it.
+    check_optimizer(spec, None if stored else resolve_warm_start(spec))
+
+
 def _default_name(args: argparse.Namespace) -> str:
-    mission = Path(args.mission).stem if args.mission.endswith(".json") else args.mission
-    return f"{args.algorithm}-{mission}-{args.warm_start.replace(',', '_')[:40]}-seed{args.seed}"
-
-
-def _json_arg(text: str, flag: str) -> Any:
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise CliError(f"{flag}: not valid JSON ({exc})") from None
+    mission = args.mission or "training_composite"
+    mission = Path(mission).stem if mission.endswith(".json") else mission
+    return f"{args.algorithm}-{mission}-{args.warm_start.replace(',', '_')[:40]}-seed{args.seed}"[:200]
 
 
 def _warm_start(text: str) -> Any:
@@ -113,22 +129,16 @@ def _warm_start(text: str) -> Any:
         return None
     if text.startswith("controller:"):
         ref = text.split(":", 1)[1]
-        return {"controller": int(ref) if ref.isdigit() else ref}
+        if ref.isascii() and ref.isdigit():
+            if not 1 <= int(ref) <= _args.MAX_ROW_ID:
+                raise CliError(f"--warm-start: controller id must be in [1, {_args.MAX_ROW_ID}], got {ref}")
+            return {"controller": int(ref)}
+        return {"controller": ref}
     if "," in text:
         try:
             return [float(v) for v in text.split(",")]
         except ValueError:
             raise CliError("--warm-start: gains must be 15 comma-separated numbers") from None
-    return text
-
-
-def _mission(text: str) -> Any:
-    if text.endswith(".json"):
-        try:
-            data = json.loads(Path(text).read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise CliError(f"--mission: cannot read {text}: {exc}") from None
-        return data.get("waypoints", data) if isinstance(data, dict) else data
     return text
 
 
@@ -164,6 +174,7 @@ def handle(args: argparse.Namespace) -> int:
     from services.studies.service import create_study, find_resumable, resume_study
 
     spec = build_spec(args)
+    check_offline(spec)
     settings = settings_for(args, executor=args.executor, chunk_size=args.chunk_size)
     store = open_database(settings.database_url, create_if_blank=True)
     try:

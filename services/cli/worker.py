@@ -12,14 +12,22 @@ import os
 import signal
 import threading
 
+from services.cli import _args
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("worker", help="run a Celery simulation worker")
-    p.add_argument("--broker", help="broker URL (default: HUSHTUNE_BROKER_URL or redis://127.0.0.1:6379/0)")
-    p.add_argument("--concurrency", type=int, default=None, help="worker processes (default: one per core)")
-    p.add_argument("--max-runtime", type=float, metavar="S", help="drain and exit after S seconds")
-    p.add_argument("--hostname", help="Celery node name (default celery@HOST-PID)")
-    p.add_argument("--log-level", default="INFO")
+    p.add_argument(
+        "--broker",
+        type=_args.broker_url,
+        help="broker URL (default: HUSHTUNE_BROKER_URL or redis://127.0.0.1:6379/0)",
+    )
+    p.add_argument(
+        "--concurrency", type=_args.workers, default=None, help="worker processes (default: one per core)"
+    )
+    p.add_argument("--max-runtime", type=_args.seconds, metavar="S", help="drain and exit after S seconds")
+    p.add_argument("--hostname", type=_args.text(200), help="Celery node name (default celery@HOST-PID)")
+    p.add_argument("--log-level", type=_args.log_level, default="INFO")
     p.set_defaults(func=handle)
 
 

@@ -75,17 +75,25 @@ def _finite(v: Any) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def _scenario_of(
-    session: Session,
-    mission: str | Sequence[WaypointSpec],
-    turbulence: TurbulenceSpec,
+def evaluation_scenario(
+    session: Session | None,
+    mission: str | Sequence[WaypointSpec | dict[str, Any]],
+    turbulence: TurbulenceSpec | dict[str, Any],
     cost_weights: dict[str, float] | None,
 ) -> dict[str, Any]:
-    """The scenario, resolved by the study service's own rules (same validation as a study)."""
-    from services.studies.resolve import build_scenario
-    from services.studies.spec import StudySpec
+    """The scenario of an evaluation, resolved by the study service's own rules.
 
-    stand_in = StudySpec.model_validate(
+    The REST evaluations and ``hushtune evaluate`` both come here, so they accept the same
+    missions (packaged, stored when ``session`` is given, or waypoints), turbulence settings and
+    cost weights as a study, with the same checks.
+
+    Raises:
+        FieldError: naming ``mission``, ``turbulence...`` or ``cost_weights...``.
+    """
+    from services.studies.resolve import build_scenario
+    from services.studies.spec import parse_spec
+
+    stand_in = parse_spec(
         {
             "name": "evaluation",
             "algorithm": "random",
@@ -137,7 +145,7 @@ def create_evaluation(
         raise NotFoundError(f"controller {controller_id} not found")
     seed_list = check_seeds(seeds)
     turbulence = turbulence or TurbulenceSpec()
-    scenario = _scenario_of(session, mission, turbulence, cost_weights)
+    scenario = evaluation_scenario(session, mission, turbulence, cost_weights)
     row = ControllerEvaluation(
         controller_id=controller_id,
         scenario=scenario,

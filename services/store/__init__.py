@@ -23,12 +23,20 @@ def open_store(url: str, *, create_if_blank: bool = False, pool_size: int = 5) -
         SchemaMismatch: the schema is not this code's (message names ``hushtune db upgrade``).
         StoreUnavailable: the database cannot be reached.
     """
+    from sqlalchemy.exc import InterfaceError, OperationalError
+
     store = Store(url, check=False, pool_size=pool_size)
     if create_if_blank:
         from services.store.migrate import is_blank, upgrade
 
-        if is_blank(store.engine):
-            upgrade(store.engine)
+        try:
+            if is_blank(store.engine):
+                upgrade(store.engine)
+        except (OperationalError, InterfaceError) as exc:
+            # The same error check_schema gives: a server down, a file that cannot be created.
+            store.dispose()
+            reason = str(exc.orig or exc).splitlines()[0]
+            raise StoreUnavailable(f"cannot reach the database: {reason}") from exc
     check_schema(store.engine)
     return store
 

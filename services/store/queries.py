@@ -46,6 +46,10 @@ Improvement = tuple[int, float, float | None]
 """A trial that improved the best so far: ``(number, cost, elapsed_s)``."""
 
 
+MAX_ROW_ID = 2**31 - 1
+"""Largest id an ``Integer`` primary key holds on PostgreSQL: a larger one names no row."""
+
+
 def ping(session: Session) -> None:
     """A round trip to the database (raises the driver's error when it is unreachable)."""
     session.execute(text("SELECT 1"))
@@ -76,8 +80,8 @@ STUDY_LISTING_COLUMNS = (
 
 
 def get_study(session: Session, study_id: int) -> Study | None:
-    """One study by id."""
-    return session.get(Study, study_id)
+    """One study by id (an id out of the column's range names none)."""
+    return session.get(Study, study_id) if 1 <= study_id <= MAX_ROW_ID else None
 
 
 def list_studies(
@@ -330,8 +334,10 @@ def controller_named(session: Session, name: str) -> Controller | None:
 
 
 def find_controller(session: Session, ref: int | str) -> Controller | None:
-    """A controller by id (an int) or by name (a str)."""
-    return get_controller(session, ref) if isinstance(ref, int) else controller_named(session, ref)
+    """A controller by id (an int) or by name (a str); an id out of the column's range names none."""
+    if isinstance(ref, int):
+        return get_controller(session, ref) if 1 <= ref <= MAX_ROW_ID else None
+    return controller_named(session, ref)
 
 
 def ziegler_nichols_controller(session: Session) -> Controller | None:
@@ -380,10 +386,24 @@ def mission_named(session: Session, name: str) -> Mission | None:
     return session.scalar(select(Mission).where(Mission.name == name))
 
 
+def as_row_id(ref: str) -> int | None:
+    """``ref`` as a row id when it is ASCII digits within the column's range, else None."""
+    if ref.isascii() and ref.isdigit() and len(ref) <= 10 and 1 <= int(ref) <= MAX_ROW_ID:
+        return int(ref)
+    return None
+
+
 def find_mission(session: Session, ref: str) -> Mission | None:
-    """A mission by id (a string of digits) or by name."""
-    if ref.isdigit() and len(ref) < 12:
-        return session.get(Mission, int(ref))
+    """A mission by id (a string of digits) or by name.
+
+    New missions cannot have all-digit names (``services.catalog.create_mission``); one stored
+    before that rule is still found by name when no mission has that id.
+    """
+    row_id = as_row_id(ref)
+    if row_id is not None:
+        row = session.get(Mission, row_id)
+        if row is not None:
+            return row
     return mission_named(session, ref)
 
 
@@ -426,8 +446,9 @@ def keys_with_prefix(session: Session, prefix: str) -> list[ResultRow]:
 
 def find_keys(session: Session, ref: str) -> list[ApiKey]:
     """Keys by id (digits), else by prefix, else the active keys with that name."""
-    if ref.isdigit():
-        row = session.get(ApiKey, int(ref))
+    row_id = as_row_id(ref)
+    if row_id is not None:
+        row = session.get(ApiKey, row_id)
         if row is not None:
             return [row]
     rows = list(session.scalars(select(ApiKey).where(ApiKey.prefix == ref)))

@@ -105,12 +105,17 @@ def create_campaign(
     )
     session.add(campaign)
     session.flush()
-    for i, (_, study_spec) in enumerate(items):
+    study_labels: dict[str, str] = {}
+    for i, (label, study_spec) in enumerate(items):
         study_spec = study_spec.model_copy(update={"campaign_id": campaign.id})
         try:
-            studies.create_study(session, study_spec, owner_key_id=owner_key_id, check_settings=True)
+            study = studies.create_study(session, study_spec, owner_key_id=owner_key_id, check_settings=True)
         except FieldError as exc:
             raise exc.within(f"studies.{i}") if explicit else exc from None
+        study_labels[str(study.id)] = label
+    # Each study's label, keyed by its id: the summary must not label by position, or deleting one
+    # study would relabel the ones after it. (A new dict, so the JSON column sees the change.)
+    campaign.spec = {**campaign.spec, "study_labels": study_labels}
     session.flush()
     return campaign
 
@@ -194,13 +199,18 @@ def summary(session: Session, campaign_id: int) -> Summary:
     """
     c = get_campaign(session, campaign_id)
     rows = queries.campaign_studies(session, campaign_id)
+    by_id: dict[str, str] = dict((c.spec or {}).get("study_labels") or {})
+    # Campaigns stored before ``study_labels`` existed only have the labels in creation order.
     labels = list((c.spec or {}).get("labels", []))
     best: list[CaseResult] = []
     acc: dict[str, list[float]] = defaultdict(lambda: [0, 0.0, 0.0])
     cases: list[str] = []
     algos: list[str] = []
     for i, s in enumerate(rows):
-        label = labels[i] if i < len(labels) else f"study-{i + 1}"
+        if by_id:
+            label = by_id.get(str(s.id), f"study-{s.id}")
+        else:
+            label = labels[i] if i < len(labels) else f"study-{i + 1}"
         if label not in cases:
             cases.append(label)
         if s.algorithm not in algos:

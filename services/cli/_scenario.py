@@ -1,0 +1,90 @@
+"""The scenario options ``tune`` and ``evaluate`` share: mission, turbulence, seeding, cost weights.
+
+They become the ``mission``, ``turbulence`` and ``cost_weights`` fields of a `StudySpec` dict, which
+``services.studies.spec.parse_spec`` validates and ``services.studies.resolve.build_scenario``
+resolves: the same path as a study or an evaluation submitted over REST, so the CLI accepts
+exactly what the API accepts and names a bad value by the same field (``turbulence.settings.x``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from typing import Any
+
+from services.cli import CliError
+from services.cli._args import json_or_file, read_json_file, text
+
+
+def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
+    """Add ``--mission``, ``--turbulence``, ``--turbulence-settings``, ``--seeding``, ``--cost-weights``."""
+    p.add_argument(
+        "--mission",
+        type=text(1000),
+        default=None,
+        help="training_composite (default) | unseen_test | a stored mission's name | a JSON file of "
+        'waypoints ([{x, y, z}, ...] or {"waypoints": [...]})',
+    )
+    p.add_argument("--turbulence", action="store_true", help="fly through Dryden turbulence")
+    p.add_argument(
+        "--turbulence-settings",
+        metavar="JSON",
+        help='Dryden settings as JSON or a JSON file, e.g. \'{"w20_knots": 30, "min_altitude_ft": 20}\'',
+    )
+    p.add_argument(
+        "--seeding",
+        choices=["common", "per_trial"],
+        default=None,
+        help="trial seeds: the study seed for every trial (common, default) or one per trial",
+    )
+    p.add_argument(
+        "--cost-weights",
+        metavar="JSON",
+        help="cost weight overrides as JSON or a JSON file, e.g. '{\"noise\": 2.0}'",
+    )
+
+
+def mission_value(text_: str) -> Any:
+    """A mission name as given, or the waypoint list of a ``.json`` file."""
+    # A name never holds a path separator; anything path-like is read as a file, so a directory or
+    # a missing file is reported as such rather than as an unknown mission name.
+    if not (text_.endswith(".json") or "/" in text_ or os.sep in text_):
+        return text_
+    data = read_json_file(text_, "--mission")
+    if isinstance(data, dict):
+        if "waypoints" not in data:
+            raise CliError(f'--mission: {text_} must hold a waypoint list or {{"waypoints": [...]}}')
+        data = data["waypoints"]
+    if isinstance(data, list):
+        # [x, y, z] triples are the simulator's own file format; the spec takes {x, y, z} objects.
+        data = [
+            dict(zip(("x", "y", "z", "cruise_speed_m_s"), w, strict=False)) if isinstance(w, list) else w
+            for w in data
+        ]
+    return data
+
+
+def scenario_fields(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``mission``, ``turbulence`` and ``cost_weights`` of a spec dict, from the options."""
+    turbulence: dict[str, Any] = {"enabled": bool(args.turbulence), "seeding": args.seeding or "common"}
+    if args.turbulence_settings is not None:
+        turbulence["settings"] = json_or_file(args.turbulence_settings, "--turbulence-settings")
+    out: dict[str, Any] = {
+        "mission": mission_value(args.mission or "training_composite"),
+        "turbulence": turbulence,
+    }
+    if args.cost_weights is not None:
+        out["cost_weights"] = json_or_file(args.cost_weights, "--cost-weights")
+    return out
+
+
+def scenario_given(args: argparse.Namespace) -> list[str]:
+    """The scenario options given explicitly (``evaluate --scenario-of`` refuses to mix them)."""
+    given = {
+        "--mission": args.mission is not None,
+        "--turbulence": bool(args.turbulence),
+        "--turbulence-settings": args.turbulence_settings is not None,
+        "--seeding": args.seeding is not None,
+        "--cost-weights": args.cost_weights is not None,
+    }
+    return [flag for flag, on in given.items() if on]
