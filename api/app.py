@@ -1,8 +1,9 @@
 """The FastAPI application factory.
 
 `create_app()` wires the settings, the database, the routers under `/api/v1`, the error bodies,
-the body-size cap, optional CORS and the dashboard. It runs no work of its own: a scheduler
-(in-process under embedded `hushtune serve`, else `hushtune scheduler`) flies the evaluations.
+the request ids, the body-size cap, the event-stream slots, optional CORS and the dashboard. It
+runs no work of its own: a scheduler (in-process under embedded `hushtune serve`, else
+`hushtune scheduler`) flies the evaluations.
 Tests call it with their own `Store`; `hushtune serve` calls it with the settings.
 """
 
@@ -17,7 +18,8 @@ from fastapi.middleware.cors import CORSMiddleware
 from fastapi.routing import APIRoute
 
 from api.errors import COMMON_RESPONSES, install_error_handlers
-from api.limits import BodySizeLimit
+from api.limits import BodySizeLimit, StreamSlots
+from api.middleware import ErrorBoundary, RequestId
 from api.settings import ApiSettings, get_api_settings
 from services.store.db import Store
 
@@ -93,6 +95,7 @@ def create_app(settings: ApiSettings | None = None, store: Store | None = None) 
     )
     app.state.settings = settings
     app.state.store = store
+    app.state.streams = StreamSlots(settings.api_max_streams_per_key)
     install_error_handlers(app)
 
     for module in (studies, trials, campaigns, controllers, evaluations, missions):
@@ -101,13 +104,19 @@ def create_app(settings: ApiSettings | None = None, store: Store | None = None) 
     app.include_router(dashboard.router)
     app.include_router(docs.router)
 
+    # Each `add_middleware` wraps the ones before it. Innermost: every exception from a route
+    # becomes an ordinary 500 (inside CORS, so that a browser can read it).
+    app.add_middleware(ErrorBoundary)
     if settings.api_cors_origins:
         app.add_middleware(
             CORSMiddleware,
             allow_origins=settings.api_cors_origins,
             allow_methods=["GET", "POST", "DELETE"],
-            allow_headers=["Authorization", "Content-Type"],
+            allow_headers=["Authorization", "Content-Type", "X-Request-ID"],
+            expose_headers=["X-Request-ID", "Retry-After"],
         )
-    # Outermost, so an oversized body is refused before anything else reads it.
+    # An oversized body is refused before anything else reads it.
     app.add_middleware(BodySizeLimit, max_bytes=settings.api_max_body_bytes)
+    # Outermost, so that every answer, the 413 above included, carries the request id.
+    app.add_middleware(RequestId)
     return app

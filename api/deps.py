@@ -7,16 +7,21 @@
   key, 403 without the scope). `ReadKey` is `None` for anonymous callers when public read is on.
 - `OwnedStudy`, `OwnedCampaign`, `OwnedController`: the resource of the path, loaded (404 if
   missing) and checked to belong to the caller or the caller to be an admin (403 otherwise).
+- `AuthFirstRoute`: the route class of every router, so that the key is checked before the body
+  is parsed (an unauthenticated malformed request is 401, not 422).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Coroutine
 from dataclasses import dataclass
 from typing import Annotated, Any
 
-from fastapi import Depends, Path, Request
+from fastapi import Depends, Path, Request, Response
+from fastapi.dependencies.models import Dependant
+from fastapi.routing import APIRoute
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from starlette.concurrency import run_in_threadpool
 
 from api.errors import Forbidden, NotFound, Unauthorized
 from api.settings import ApiSettings
@@ -69,18 +74,45 @@ def authenticate(store: Store, token: str) -> Principal:
     return Principal(key_id=found.key_id, name=found.name, scopes=found.scopes)
 
 
-def _principal(
-    request: Request, credentials: HTTPAuthorizationCredentials | None, needed: str
-) -> Principal | None:
-    settings: ApiSettings = request.app.state.settings
-    if credentials is None or credentials.scheme.lower() != "bearer" or not credentials.credentials:
+def identify(request: Request, credentials: HTTPAuthorizationCredentials | None) -> Principal | None:
+    """The caller of this request: its key's `Principal`, or None for a request without a bearer key.
+
+    Authenticated once per request (the result is kept in the request state), however many
+    dependencies ask.
+
+    Raises:
+        Unauthorized: a bearer key that is malformed, unknown or revoked.
+    """
+    state = request.state
+    if not hasattr(state, "principal"):
+        if credentials is None or credentials.scheme.lower() != "bearer" or not credentials.credentials:
+            state.principal = None
+        else:
+            state.principal = authenticate(request.app.state.store, credentials.credentials)
+    principal: Principal | None = state.principal
+    return principal
+
+
+def authorize(settings: ApiSettings, principal: Principal | None, needed: str) -> Principal | None:
+    """`principal` if it may act with scope `needed` (None: an anonymous read under public read).
+
+    Raises:
+        Unauthorized: no key, unless `needed` is `read` and public read is on.
+        Forbidden: the key lacks the scope.
+    """
+    if principal is None:
         if needed == "read" and settings.api_public_read:
             return None
         raise Unauthorized()
-    principal = authenticate(request.app.state.store, credentials.credentials)
     if not keys.has_scope(principal.scopes, needed):
         raise Forbidden(f"this API key lacks the {needed!r} scope")
     return principal
+
+
+def _principal(
+    request: Request, credentials: HTTPAuthorizationCredentials | None, needed: str
+) -> Principal | None:
+    return authorize(request.app.state.settings, identify(request, credentials), needed)
 
 
 def require_read(
@@ -103,6 +135,48 @@ def require_admin(
     principal = _principal(request, credentials, "admin")
     assert principal is not None
     return principal
+
+
+_SCOPE_OF: dict[Callable[..., Any], str] = {
+    require_read: "read",
+    require_write: "write",
+    require_admin: "admin",
+}
+_RANK = {"read": 0, "write": 1, "admin": 2}
+
+
+def needed_scope(dependant: Dependant) -> str | None:
+    """The strongest scope any dependency of a route asks for (None: the route needs no key)."""
+    found: list[str] = []
+    stack = [dependant]
+    while stack:
+        d = stack.pop()
+        found.extend(scope for call, scope in _SCOPE_OF.items() if d.call is call)
+        stack.extend(d.dependencies)
+    return max(found, key=_RANK.__getitem__) if found else None
+
+
+class AuthFirstRoute(APIRoute):
+    """A route that checks the caller's key before FastAPI reads and validates the body.
+
+    FastAPI parses the JSON body before it resolves any dependency, so a request without a key
+    and with a malformed body would get 422 (and a description of the body) instead of 401. This
+    route authenticates and checks the strongest scope its dependencies need first, with the same
+    rules (public read included); the dependencies then reuse the caller found here.
+    """
+
+    def get_route_handler(self) -> Callable[[Request], Coroutine[Any, Any, Response]]:
+        handler = super().get_route_handler()
+        needed = needed_scope(self.dependant)
+        if needed is None:
+            return handler
+
+        async def authenticated(request: Request) -> Response:
+            credentials = await _bearer(request)
+            await run_in_threadpool(_principal, request, credentials, needed)
+            return await handler(request)
+
+        return authenticated
 
 
 ReadKey = Annotated[Principal | None, Depends(require_read)]

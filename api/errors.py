@@ -13,15 +13,23 @@ so that clients need one parser, and a 422 always names the failing field. Handl
 this body. Database outages become 503, never a 500 with a traceback.
 
 The services' errors (the ``hushtune.errors`` family) are translated here and nowhere else:
-``FieldError`` -> 422 naming its ``field``, ``NotFoundError`` -> 404, ``ConflictError`` -> 409,
-``TooManyStudies`` -> 429, any other ``HushtuneError`` -> 400.
+``FieldError`` -> 422 naming its ``field`` (located in the body unless the route said otherwise
+with :func:`located`), ``NotFoundError`` -> 404, ``ConflictError`` -> 409, ``QuotaExceeded``
+(``TooManyStudies``, ``TooManyEvaluations``) -> 429 with ``Retry-After``, any other
+``HushtuneError`` -> 400; the store's ``StoreConflict`` -> 409, ``StoreUnavailable`` -> 503.
+
+Every error is an ordinary response, so the connection stays usable (uvicorn drops a keep-alive
+connection when an exception escapes the application). Each 5xx writes one log line to
+``hushtune.api`` naming the request id (``X-Request-ID``, :mod:`api.middleware`): a 503 one
+warning, a 500 one error with its traceback; 4xx answers are the client's and are not logged here.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from typing import Any
 
 from fastapi import FastAPI, Request
@@ -31,8 +39,7 @@ from pydantic import BaseModel, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from hushtune import errors as domain
-from services.store.db import StoreConflict, StoreUnavailable
-from services.studies.service import TooManyStudies
+from services.store.db import StoreConflict, StoreError, StoreUnavailable
 
 log = logging.getLogger("hushtune.api")
 
@@ -208,8 +215,48 @@ _STATUS_CODES = {
 }
 
 
+def request_id(request: Request) -> str:
+    """The id of the request (set by :class:`api.middleware.RequestId`; ``-`` without it)."""
+    return str(getattr(request.state, "request_id", "-"))
+
+
+def _where(request: Request) -> str:
+    # NOTE: the method and path only, never headers or the query: the Authorization header
+    # carries the key.
+    return f"{request.method} {request.url.path} request_id={request_id(request)}"
+
+
+def store_response(request: Request, exc: StoreError) -> JSONResponse:
+    """The answer to a database failure: 409 for a constraint, 503 for an outage, else 500."""
+    if isinstance(exc, StoreConflict):
+        return error_response(409, "conflict", "the request conflicts with stored data (a duplicate name?)")
+    if isinstance(exc, StoreUnavailable):
+        log.warning("503 %s: database unavailable: %s", _where(request), exc)
+        return error_response(
+            503, "unavailable", "the database is unavailable; retry later", headers={"Retry-After": "5"}
+        )
+    return unexpected_response(request, exc)
+
+
+def unexpected_response(request: Request, exc: BaseException) -> JSONResponse:
+    """A 500 for a failure nobody expected, logged once with its traceback."""
+    log.error("500 %s: unexpected %s", _where(request), type(exc).__name__, exc_info=exc)
+    return error_response(500, "internal_error", "internal error")
+
+
+def _retry_after(request: Request) -> int | None:
+    settings = getattr(request.app.state, "settings", None)
+    return getattr(settings, "api_retry_after_s", None)
+
+
 def install_error_handlers(app: FastAPI) -> None:
-    """Register the handlers that render every error with :class:`ErrorBody`."""
+    """Register the handlers that render every error with :class:`ErrorBody`.
+
+    The handler of unexpected exceptions is the last resort of Starlette's
+    ``ServerErrorMiddleware``, which re-raises after answering (and so makes the server log a
+    second traceback and drop the connection); :class:`api.middleware.ErrorBoundary` answers them
+    first, as ordinary responses.
+    """
 
     @app.exception_handler(ApiError)
     async def _api_error(request: Request, exc: ApiError) -> JSONResponse:
@@ -227,27 +274,57 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(domain.HushtuneError)
     async def _domain(request: Request, exc: domain.HushtuneError) -> JSONResponse:
-        return domain_response(exc)
+        return domain_response(exc, retry_after_s=_retry_after(request))
+
+    @app.exception_handler(StoreError)
+    async def _store(request: Request, exc: StoreError) -> JSONResponse:
+        return store_response(request, exc)
 
     @app.exception_handler(Exception)
     async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
-        if isinstance(exc, StoreConflict):
-            return error_response(
-                409, "conflict", "the request conflicts with stored data (a duplicate name?)"
-            )
-        if isinstance(exc, StoreUnavailable):
-            log.warning("database unavailable on %s %s: %s", request.method, request.url.path, exc)
-            return error_response(503, "unavailable", "the database is unavailable; retry later")
-        # NOTE: the path only, never headers: the Authorization header carries the key.
-        log.exception("unexpected error on %s %s", request.method, request.url.path)
-        return error_response(500, "internal_error", "internal error")
+        if isinstance(exc, StoreError):
+            return store_response(request, exc)
+        return unexpected_response(request, exc)
 
 
-def domain_response(exc: domain.HushtuneError) -> JSONResponse:
-    """The HTTP answer to an error of the services (see the module docstring)."""
+class LocatedFieldError(domain.FieldError):
+    """A ``FieldError`` on a field the request carried outside its body (see :func:`located`)."""
+
+    def __init__(self, field: str, reason: str, location: str) -> None:
+        super().__init__(field, reason)
+        self.location = location
+
+
+@contextmanager
+def located(location: str, *fields: str) -> Iterator[None]:
+    """Say where the request carried ``fields`` (``"query"``, ``"path"``, ``"header"``).
+
+    A ``FieldError`` raised inside the block on one of ``fields`` (or below one, ``seed.0``) is
+    answered as located there; every other error passes unchanged to the one mapping below.
+    """
+    try:
+        yield
+    except LocatedFieldError:
+        raise
+    except domain.FieldError as exc:
+        if exc.field.split(".", 1)[0] in fields:
+            raise LocatedFieldError(exc.field, exc.reason, location) from None
+        raise
+
+
+def domain_response(
+    exc: domain.HushtuneError, *, location: str | None = None, retry_after_s: int | None = None
+) -> JSONResponse:
+    """The HTTP answer to an error of the services (see the module docstring).
+
+    Args:
+        location: where a ``FieldError``'s field was (default: its own, see :func:`located`, else body).
+        retry_after_s: the ``Retry-After`` of a 429 (a ``QuotaExceeded``).
+    """
     message = str(exc)
     if isinstance(exc, domain.FieldError):
-        field = FieldError(field=exc.field or "body", location="body", reason=exc.reason, type="value_error")
+        where = location or getattr(exc, "location", None) or "body"
+        field = FieldError(field=exc.field or "body", location=where, reason=exc.reason, type="value_error")
         return error_response(422, "validation_error", message, [field])
     if isinstance(exc, domain.NotFoundError):
         return error_response(404, "not_found", message)
@@ -255,8 +332,9 @@ def domain_response(exc: domain.HushtuneError) -> JSONResponse:
         named = getattr(exc, "field", None)
         fields = [FieldError(field=named, location="body", reason=message)] if named else []
         return error_response(409, "conflict", message, fields)
-    if isinstance(exc, TooManyStudies):
-        return error_response(429, "too_many_requests", message)
+    if isinstance(exc, domain.QuotaExceeded):
+        headers = {"Retry-After": str(retry_after_s)} if retry_after_s is not None else None
+        return error_response(429, "too_many_requests", message, headers=headers)
     return error_response(400, "bad_request", message)
 
 
@@ -270,6 +348,13 @@ COMMON_RESPONSES: dict[int | str, dict[str, Any]] = {
     409: {"model": ErrorBody, "description": "The transition makes no sense in the current state"},
     413: {"model": ErrorBody, "description": "Request body too large"},
     422: {"model": ErrorBody, "description": "Invalid input; `fields` names each failing field"},
-    429: {"model": ErrorBody, "description": "Too many unfinished studies for this key"},
-    503: {"model": ErrorBody, "description": "Database unavailable"},
+    429: {
+        "model": ErrorBody,
+        "description": "A quota of this key is reached (unfinished studies, counting every study of a "
+        "campaign; unfinished controller evaluations; open event streams); retry after `Retry-After` seconds",
+        "headers": {
+            "Retry-After": {"description": "Seconds to wait before retrying.", "schema": {"type": "integer"}}
+        },
+    },
+    503: {"model": ErrorBody, "description": "Database unavailable; retry after `Retry-After` seconds"},
 }

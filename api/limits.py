@@ -1,16 +1,23 @@
-"""Request body size cap, as plain ASGI middleware.
+"""Limits of the HTTP layer: the request body size cap (plain ASGI middleware) and event-stream slots.
 
 The cap is enforced twice: a declared `Content-Length` above it is refused before the body is read,
 and a chunked body is counted as it streams and cut off once it passes the cap. Either way the client
 gets 413 with the common error body and nothing has been written (handlers only run on a complete
-body).
+body). The connection stays usable: the server discards the unread rest of the body.
+
+:class:`StreamSlots` counts the open event streams of each key (the quota
+`api_max_streams_per_key`), and :class:`SlotStream` gives a slot back when its stream ends.
 """
 
 from __future__ import annotations
 
 import json
+import threading
+from collections.abc import AsyncIterable, Callable
+from typing import Any
 
 from starlette.exceptions import HTTPException
+from starlette.responses import StreamingResponse
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 
@@ -97,3 +104,60 @@ class _TooLarge(HTTPException):
 
     def __init__(self, limit: int) -> None:
         super().__init__(413, f"request body larger than {limit} bytes")
+
+
+class StreamSlots:
+    """A per-holder count of open event streams in this process, capped at `per_holder`.
+
+    A holder is an API key (or an anonymous client's address under public read). The count lives
+    in the process because the streams do: each holds a connection and polls the database.
+    Thread-safe: the route acquires in a worker thread, the stream releases on the event loop.
+    """
+
+    def __init__(self, per_holder: int) -> None:
+        if per_holder <= 0:
+            raise ValueError("per_holder must be positive")
+        self.per_holder = per_holder
+        self._open: dict[str, int] = {}
+        self._lock = threading.Lock()
+
+    def acquire(self, holder: str) -> bool:
+        """Take a slot for `holder`; False when it already holds `per_holder`."""
+        with self._lock:
+            n = self._open.get(holder, 0)
+            if n >= self.per_holder:
+                return False
+            self._open[holder] = n + 1
+            return True
+
+    def release(self, holder: str) -> None:
+        """Give back a slot taken by :meth:`acquire`."""
+        with self._lock:
+            n = self._open.get(holder, 0) - 1
+            if n > 0:
+                self._open[holder] = n
+            else:
+                self._open.pop(holder, None)
+
+    def held(self, holder: str) -> int:
+        """Slots `holder` holds now."""
+        with self._lock:
+            return self._open.get(holder, 0)
+
+
+class SlotStream(StreamingResponse):
+    """A streaming response that gives its slot back however the stream ends.
+
+    Released in `__call__`, which every returned response runs, rather than in the generator
+    (whose cleanup never runs if the client leaves before the first chunk).
+    """
+
+    def __init__(self, content: AsyncIterable[str], *, release: Callable[[], None], **kwargs: Any) -> None:
+        super().__init__(content, **kwargs)
+        self._release = release
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        try:
+            await super().__call__(scope, receive, send)
+        finally:
+            self._release()

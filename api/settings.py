@@ -30,8 +30,27 @@ class ApiSettings(Settings):
     api_sse_max_s: float = Field(
         3600.0, gt=0.0, description="Longest life of one event stream (clients reconnect)."
     )
+    # Quotas: each refusal is 429 with `Retry-After: api_retry_after_s`. Admin keys are exempt from
+    # the work quotas (studies, evaluations); the stream quota binds every caller.
     api_max_concurrent_studies_per_key: int = Field(
-        100, ge=1, description="Non-final studies one key may own."
+        100,
+        ge=1,
+        le=1_000_000,
+        description="Unfinished (queued, running, paused) studies one key may own; "
+        "a campaign counts all its studies.",
+    )
+    api_max_unfinished_evaluations_per_key: int = Field(
+        50, ge=1, le=1_000_000, description="Queued or running controller evaluations one key may own."
+    )
+    api_max_streams_per_key: int = Field(
+        10,
+        ge=1,
+        le=10_000,
+        description="Open event streams one key (or one anonymous client address) may hold, "
+        "per server process.",
+    )
+    api_retry_after_s: int = Field(
+        30, ge=1, le=86_400, description="The `Retry-After` (seconds) of a 429 answer to a quota."
     )
 
     @field_validator("api_cors_origins", mode="before")

@@ -40,3 +40,22 @@ class NotFoundError(HushtuneError, LookupError):
 
 class ConflictError(HushtuneError):
     """The request is valid but conflicts with the current state (e.g. an illegal transition)."""
+
+
+class QuotaExceeded(HushtuneError):
+    """The caller is at one of its limits (unfinished studies, evaluations); retry once work ends.
+
+    Args:
+        what: what is limited, in the plural (``"unfinished studies"``).
+        current: how many the caller has now.
+        requested: how many the refused request would add.
+        limit: the most allowed.
+    """
+
+    def __init__(self, what: str, current: int, requested: int, limit: int) -> None:
+        adds = "" if requested == 1 else f"; this request adds {requested}"
+        super().__init__(f"this key already has {current} {what} (limit {limit}{adds})")
+        self.what = what
+        self.current = current
+        self.requested = requested
+        self.limit = limit

@@ -6,7 +6,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query, Response
 
-from api.deps import CampaignId, OwnedCampaign, ReadKey, StoreDep, WriteKey
+from api.deps import AuthFirstRoute, CampaignId, OwnedCampaign, ReadKey, SettingsDep, StoreDep, WriteKey
 from api.present.catalog import campaign_public, summary_public
 from api.schemas.campaigns import CampaignCreate, CampaignPublic, CampaignsPublic, CampaignSummary
 from services import catalog
@@ -14,7 +14,7 @@ from services.store import queries
 from services.store.db import Store
 from services.studies import campaigns
 
-router = APIRouter(prefix="/campaigns", tags=["campaigns"])
+router = APIRouter(prefix="/campaigns", tags=["campaigns"], route_class=AuthFirstRoute)
 
 
 def _public(store: Store, campaign_id: int) -> CampaignPublic:
@@ -25,9 +25,12 @@ def _public(store: Store, campaign_id: int) -> CampaignPublic:
 
 @router.post("", status_code=201, response_model=CampaignPublic)
 def create_campaign(
-    body: CampaignCreate, store: StoreDep, principal: WriteKey, response: Response
+    body: CampaignCreate, store: StoreDep, settings: SettingsDep, principal: WriteKey, response: Response
 ) -> CampaignPublic:
-    """Submit a campaign: every study is created in one transaction and queued together."""
+    """Submit a campaign: every study is created in one transaction and queued together.
+
+    Every study counts against the key's limit on unfinished studies (429 if they do not all fit).
+    """
     items = campaigns.expand(
         name=body.name,
         studies_given=body.studies,
@@ -47,6 +50,8 @@ def create_campaign(
             items=items,
             owner_key_id=principal.key_id,
             explicit=bool(body.studies),
+            max_unfinished=settings.api_max_concurrent_studies_per_key,
+            admin=principal.is_admin,
         )
     response.headers["Location"] = f"/api/v1/campaigns/{campaign.id}"
     return _public(store, campaign.id)

@@ -6,7 +6,7 @@ from typing import Annotated, Literal
 
 from fastapi import APIRouter, Query, Response
 
-from api.deps import ControllerId, OwnedController, ReadKey, StoreDep, WriteKey
+from api.deps import AuthFirstRoute, ControllerId, OwnedController, ReadKey, StoreDep, WriteKey
 from api.errors import NotFound
 from api.gains import to_vector
 from api.present.catalog import controller_public
@@ -14,7 +14,7 @@ from api.schemas.controllers import ControllerCreate, ControllerPublic, Controll
 from services import catalog
 from services.store import queries
 
-router = APIRouter(prefix="/controllers", tags=["controllers"])
+router = APIRouter(prefix="/controllers", tags=["controllers"], route_class=AuthFirstRoute)
 
 
 @router.get("", response_model=ControllersPublic)

@@ -16,9 +16,10 @@ from pathlib import Path
 from fastapi import APIRouter
 from fastapi.responses import FileResponse, HTMLResponse, RedirectResponse, Response
 
+from api.deps import AuthFirstRoute
 from api.errors import NotFound
 
-router = APIRouter(include_in_schema=False)
+router = APIRouter(include_in_schema=False, route_class=AuthFirstRoute)
 
 _STATIC = Path(__file__).resolve().parent.parent / "dashboard"
 _SECURITY_HEADERS = {

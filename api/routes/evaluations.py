@@ -1,21 +1,20 @@
 """Controller evaluations: queue one, read its results, its trace and its ground noise map.
 
 The handlers translate: `services.jobs` creates and reads (the scheduler flies the seeds and
-stores each flight's trace and map), and its errors become HTTP errors here. No handler
-simulates, and the GET handlers never write.
+stores each flight's trace and map); its errors go to the one mapping of `api/errors.py` (the
+`seed` of a trace or map request is located in the query). No handler simulates, and the GET
+handlers never write.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import asdict
 from typing import Annotated
 
 from fastapi import APIRouter, Query, Response
 
-from api.deps import ControllerId, EvaluationId, ReadKey, StoreDep, WriteKey
-from api.errors import Conflict, NotFound, Unprocessable
+from api.deps import AuthFirstRoute, ControllerId, EvaluationId, ReadKey, SettingsDep, StoreDep, WriteKey
+from api.errors import located
 from api.present.evaluations import evaluation as present_evaluation
 from api.schemas.evaluations import (
     EvaluationCreate,
@@ -24,28 +23,13 @@ from api.schemas.evaluations import (
     NoiseMapPublic,
     TracePublic,
 )
-from hushtune.errors import ConflictError, FieldError, NotFoundError
 from services.jobs import payload, queries
 
-router = APIRouter(tags=["evaluations"])
+router = APIRouter(tags=["evaluations"], route_class=AuthFirstRoute)
 
 Seed = Annotated[
     int | None, Query(ge=0, le=2**31 - 1, description="One of the evaluation's seeds (default: the first).")
 ]
-
-
-@contextmanager
-def _translated(query_fields: tuple[str, ...] = ()) -> Iterator[None]:
-    """Service errors as HTTP errors; a `FieldError` on one of `query_fields` is located in the query."""
-    try:
-        yield
-    except NotFoundError as exc:
-        raise NotFound(str(exc)) from None
-    except ConflictError as exc:
-        raise Conflict(str(exc)) from None
-    except FieldError as exc:
-        location = "query" if exc.field in query_fields else "body"
-        raise Unprocessable(exc.reason, field=exc.field, location=location) from None
 
 
 @router.post("/controllers/{controller_id}/evaluations", status_code=202, response_model=EvaluationPublic)
@@ -53,11 +37,15 @@ def create_evaluation(
     controller_id: ControllerId,
     body: EvaluationCreate,
     store: StoreDep,
+    settings: SettingsDep,
     principal: WriteKey,
     response: Response,
 ) -> EvaluationPublic:
-    """Fly a controller on a scenario, asynchronously; poll the returned evaluation until `complete`."""
-    with _translated(), store.transaction(write=True) as session:
+    """Fly a controller on a scenario, asynchronously; poll the returned evaluation until `complete`.
+
+    A key may have `HUSHTUNE_API_MAX_UNFINISHED_EVALUATIONS_PER_KEY` queued or running (429 beyond).
+    """
+    with store.transaction(write=True) as session:
         view = queries.create_evaluation(
             session,
             controller_id,
@@ -66,6 +54,8 @@ def create_evaluation(
             seeds=body.seeds,
             cost_weights=body.cost_weights,
             owner_key_id=principal.key_id,
+            max_unfinished=settings.api_max_unfinished_evaluations_per_key,
+            admin=principal.is_admin,
         )
     response.headers["Location"] = f"/api/v1/evaluations/{view.id}"
     return present_evaluation(view)
@@ -80,7 +70,7 @@ def list_evaluations(
     offset: Annotated[int, Query(ge=0, le=1_000_000)] = 0,
 ) -> EvaluationsPublic:
     """Evaluations of a controller, newest first."""
-    with _translated(), store.transaction() as session:
+    with store.transaction() as session:
         views, count = queries.list_evaluations(session, controller_id, limit, offset)
     return EvaluationsPublic(
         data=[present_evaluation(v) for v in views],
@@ -94,7 +84,7 @@ def list_evaluations(
 @router.get("/evaluations/{evaluation_id}", response_model=EvaluationPublic)
 def get_evaluation(evaluation_id: EvaluationId, store: StoreDep, principal: ReadKey) -> EvaluationPublic:
     """Status, cost terms and indicators (mean SPL at receivers, SWL, power, mission time)."""
-    with _translated(), store.transaction() as session:
+    with store.transaction() as session:
         return present_evaluation(queries.get_evaluation(session, evaluation_id))
 
 
@@ -107,7 +97,7 @@ def get_trace(
     seed: Seed = None,
 ) -> TracePublic:
     """Time series of the flight (position, attitude, rotor speeds, thrust, power, SWL), downsampled."""
-    with _translated(("seed",)), store.transaction() as session:
+    with located("query", "seed"), store.transaction() as session:
         view = payload.trace_of(session, evaluation_id, points, seed)
     return TracePublic(
         evaluation_id=view.evaluation_id,
@@ -124,6 +114,6 @@ def get_noise_map(
     evaluation_id: EvaluationId, store: StoreDep, principal: ReadKey, seed: Seed = None
 ) -> NoiseMapPublic:
     """Ground noise map of the flight: time-averaged and maximum SPL per cell."""
-    with _translated(("seed",)), store.transaction() as session:
+    with located("query", "seed"), store.transaction() as session:
         view = payload.noise_map_of(session, evaluation_id, seed)
     return NoiseMapPublic(**asdict(view))

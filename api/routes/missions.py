@@ -6,14 +6,14 @@ from typing import Annotated
 
 from fastapi import APIRouter, Path, Query, Response
 
-from api.deps import ReadKey, StoreDep, WriteKey
+from api.deps import AuthFirstRoute, ReadKey, StoreDep, WriteKey
 from api.errors import NotFound
 from api.present.catalog import mission_public
 from api.schemas.missions import MissionCreate, MissionPublic, MissionsPublic
 from services import catalog
 from services.store import queries
 
-router = APIRouter(prefix="/missions", tags=["missions"])
+router = APIRouter(prefix="/missions", tags=["missions"], route_class=AuthFirstRoute)
 
 
 @router.get("", response_model=MissionsPublic)

@@ -7,7 +7,9 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, Query, Request, Response
 from fastapi.responses import StreamingResponse
 
-from api.deps import OwnedStudy, ReadKey, SettingsDep, StoreDep, StudyId, WriteKey
+from api.deps import AuthFirstRoute, OwnedStudy, ReadKey, SettingsDep, StoreDep, StudyId, WriteKey
+from api.errors import TooMany
+from api.limits import SlotStream, StreamSlots
 from api.present.events import study_stream
 from api.present.studies import best_public, convergence_public, study_public, study_summary
 from api.schemas.studies import (
@@ -27,7 +29,7 @@ from services.studies import service as studies
 from services.studies.convergence import convergence
 from services.studies.spec import ALGORITHMS, StudySpec
 
-router = APIRouter(prefix="/studies", tags=["studies"])
+router = APIRouter(prefix="/studies", tags=["studies"], route_class=AuthFirstRoute)
 
 
 def _transition(store: Store, study_id: int, action: str) -> Any:
@@ -157,11 +159,26 @@ def study_events(
     principal: ReadKey,
     max_seconds: Annotated[float | None, Query(gt=0, le=86_400)] = None,
 ) -> StreamingResponse:
-    """Server-Sent Events: `progress` on every change, `best` on each new best, `end` when final."""
+    """Server-Sent Events: `progress` on every change, `best` on each new best, `end` when final.
+
+    Each key may hold `HUSHTUNE_API_MAX_STREAMS_PER_KEY` open streams at once (429 beyond).
+    """
     with store.transaction() as session:
         studies.get_study(session, study_id)  # 404 before the stream starts
+    # One slot per open stream of the caller (a key, or an anonymous client's address).
+    client = request.client.host if request.client else "-"
+    holder = f"key:{principal.key_id}" if principal else f"anonymous:{client}"
+    slots: StreamSlots = request.app.state.streams
+    if not slots.acquire(holder):
+        raise TooMany(
+            f"this caller already has {slots.per_holder} open event streams (limit {slots.per_holder})",
+            headers={"Retry-After": str(settings.api_retry_after_s)},
+        )
     limit = min(max_seconds or settings.api_sse_max_s, settings.api_sse_max_s)
     stream = study_stream(store, study_id, request, settings.api_sse_interval_s, limit)
-    return StreamingResponse(
-        stream, media_type=MEDIA_TYPE, headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"}
+    return SlotStream(
+        stream,
+        release=lambda: slots.release(holder),
+        media_type=MEDIA_TYPE,
+        headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"},
     )

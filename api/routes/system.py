@@ -9,12 +9,12 @@ from fastapi.responses import JSONResponse, PlainTextResponse
 from pydantic import BaseModel
 
 from api import prometheus
-from api.deps import ReadKey, SettingsDep, StoreDep
+from api.deps import AuthFirstRoute, ReadKey, SettingsDep, StoreDep
 from api.errors import COMMON_RESPONSES
 from api.present.metrics import metrics_families
 from services.store import queries
 
-router = APIRouter(tags=["system"])
+router = APIRouter(tags=["system"], route_class=AuthFirstRoute)
 
 
 class Health(BaseModel):

@@ -6,15 +6,14 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query
 
-from api.deps import ReadKey, StoreDep, StudyId, TrialId
-from api.errors import NotFound, Unprocessable
+from api.deps import AuthFirstRoute, ReadKey, StoreDep, StudyId, TrialId
+from api.errors import NotFound, located
 from api.present.trials import parse_fields, trial_public, trial_row
 from api.schemas.trials import TrialPublic, TrialsPublic, TrialStatus
-from hushtune.errors import FieldError
 from services.store import queries
 from services.store.queries import TrialSort
 
-router = APIRouter(tags=["trials"])
+router = APIRouter(tags=["trials"], route_class=AuthFirstRoute)
 
 MAX_PAGE = 1000  # trials per page
 
@@ -37,10 +36,8 @@ def list_trials(
     offset: Annotated[int, Query(ge=0, le=10_000_000)] = 0,
 ) -> TrialsPublic:
     """A page of a study's trials, by number or cost (`-` for descending)."""
-    try:
+    with located("query", "fields"):
         selected = parse_fields(fields)
-    except FieldError as exc:
-        raise Unprocessable(exc.reason, field=exc.field, location="query") from None
     with store.transaction() as session:
         count = queries.count_trials(session, study_id, status)
         if count is None:

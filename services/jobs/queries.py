@@ -5,7 +5,7 @@ dataclasses, never ORM rows. Creating writes the evaluation and one ``queued`` f
 together, so the scheduler never sees an evaluation with missing seeds. Reads never write.
 
 Errors: ``NotFoundError`` (no such controller or evaluation), ``FieldError`` (a request that
-does not resolve, naming the field).
+does not resolve, naming the field), ``TooManyEvaluations`` (the owner is at its limit).
 """
 
 from __future__ import annotations
@@ -19,13 +19,18 @@ from typing import Any
 from sqlalchemy import func, insert, select
 from sqlalchemy.orm import Session
 
-from hushtune.errors import FieldError, NotFoundError
+from hushtune.errors import FieldError, NotFoundError, QuotaExceeded
 from hushtune.names import TERM_NAMES, EvaluationStatus
+from services.store import queries as store_queries
 from services.store.models import Controller, ControllerEvaluation, Flight, utcnow
 from services.studies.spec import TurbulenceSpec, WaypointSpec
 
 MAX_SEEDS = 16
 """Most seeds one evaluation may fly."""
+
+
+class TooManyEvaluations(QuotaExceeded):
+    """The owner already has as many queued or running evaluations as allowed (HTTP 429)."""
 
 
 @dataclass(frozen=True)
@@ -124,18 +129,31 @@ def create_evaluation(
     seeds: Sequence[int] = (0,),
     cost_weights: dict[str, float] | None = None,
     owner_key_id: int | None = None,
+    max_unfinished: int | None = None,
+    admin: bool = False,
 ) -> EvaluationView:
     """Queue an evaluation of a controller: the evaluation row and one flight per seed.
+
+    Args:
+        max_unfinished: most queued or running evaluations ``owner_key_id`` may have (None, or
+            no owner, or ``admin``: no limit). Checked in this transaction with the key's row
+            locked, so concurrent requests of one key cannot overshoot it.
 
     Raises:
         NotFoundError: no such controller.
         FieldError: the mission, turbulence, cost weights or seeds do not resolve.
+        TooManyEvaluations: the owner is at ``max_unfinished``.
     """
     from services.studies.resolve import scenario_key
 
     if session.get(Controller, controller_id) is None:
         raise NotFoundError(f"controller {controller_id} not found")
     seed_list = check_seeds(seeds)
+    if max_unfinished is not None and owner_key_id is not None and not admin:
+        store_queries.lock_api_key(session, owner_key_id)
+        active = store_queries.count_unfinished_evaluations(session, owner_key_id)
+        if active + 1 > max_unfinished:
+            raise TooManyEvaluations("unfinished controller evaluations", active, 1, max_unfinished)
     turbulence = turbulence or TurbulenceSpec()
     scenario = _scenario_of(session, mission, turbulence, cost_weights)
     row = ControllerEvaluation(

@@ -122,6 +122,31 @@ def count_unfinished_studies(session: Session, owner_key_id: int) -> int:
     return int(session.scalar(stmt) or 0)
 
 
+def count_unfinished_evaluations(session: Session, owner_key_id: int) -> int:
+    """Controller evaluations of one key that are queued or running."""
+    unfinished = (EvaluationStatus.QUEUED, EvaluationStatus.RUNNING)
+    stmt = (
+        select(func.count())
+        .select_from(ControllerEvaluation)
+        .where(
+            ControllerEvaluation.owner_key_id == owner_key_id,
+            ControllerEvaluation.status.in_([str(s) for s in unfinished]),
+        )
+    )
+    return int(session.scalar(stmt) or 0)
+
+
+def lock_api_key(session: Session, key_id: int) -> None:
+    """Lock one key's row until the caller's transaction ends.
+
+    A quota check counts a key's work and then inserts; two requests of one key doing that at
+    once would both see room for one more. Holding the key's row (``SELECT ... FOR UPDATE`` on
+    PostgreSQL) makes them check in turn; on SQLite a write transaction already holds the
+    database's one write lock (``BEGIN IMMEDIATE``), so the clause is not needed there.
+    """
+    session.execute(select(ApiKey.id).where(ApiKey.id == key_id).with_for_update())
+
+
 def find_studies_named(session: Session, name: str, limit: int = 20) -> list[Study]:
     """The newest studies with this name (``hushtune tune`` resumes the one with the same spec)."""
     return list(

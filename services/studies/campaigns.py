@@ -86,6 +86,8 @@ def create_campaign(
     items: Sequence[tuple[str, StudySpec]],
     owner_key_id: int | None,
     explicit: bool,
+    max_unfinished: int | None = None,
+    admin: bool = False,
 ) -> Campaign:
     """Insert a campaign and all its studies in the caller's ONE transaction (all or nothing).
 
@@ -93,10 +95,17 @@ def create_campaign(
         spec: the request as stored (``labels`` is added).
         items: from :func:`expand`.
         explicit: the specs were given one by one, so an error names ``studies.<i>.<field>``.
+        max_unfinished: the owner's limit on unfinished studies; every study of the campaign
+            counts against it, checked once for all before anything is written.
+        admin: the owner is an admin (no limit).
 
     Raises:
         FieldError: a study does not resolve (nothing is written).
+        TooManyStudies: the campaign's studies would take the owner past ``max_unfinished``.
     """
+    studies.check_study_quota(
+        session, owner_key_id, requested=len(items), limit=max_unfinished, admin=admin
+    )
     campaign = Campaign(
         name=name,
         description=description,

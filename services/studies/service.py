@@ -20,7 +20,7 @@ import numpy as np
 from sqlalchemy import delete, select, update
 from sqlalchemy.orm import Session
 
-from hushtune.errors import ConflictError, FieldError, HushtuneError, NotFoundError
+from hushtune.errors import ConflictError, FieldError, HushtuneError, NotFoundError, QuotaExceeded
 from hushtune.names import N_GAINS, StudyStatus
 from services.store import queries
 from services.store.models import FINAL_STUDY_STATUSES, FINAL_TRIAL_STATUSES, Controller, Study, Trial, utcnow
@@ -41,8 +41,28 @@ class InvalidTransition(StudyError, ConflictError):
     """The requested change makes no sense in the study's status (HTTP 409)."""
 
 
-class TooManyStudies(StudyError):
+class TooManyStudies(StudyError, QuotaExceeded):
     """The owner already has as many unfinished studies as allowed (HTTP 429)."""
+
+
+def check_study_quota(
+    session: Session, owner_key_id: int | None, *, requested: int, limit: int | None, admin: bool = False
+) -> None:
+    """Refuse ``requested`` new studies that would take ``owner_key_id`` past ``limit`` unfinished ones.
+
+    Call it in the write transaction that inserts the studies, before inserting anything: it locks
+    the key's row (``queries.lock_api_key``), so that concurrent requests of one key are counted
+    in turn and cannot overshoot together. No limit binds the CLI (no owner) or an admin key.
+
+    Raises:
+        TooManyStudies: the owner's queued, running and paused studies plus ``requested`` pass ``limit``.
+    """
+    if limit is None or owner_key_id is None or admin:
+        return
+    queries.lock_api_key(session, owner_key_id)
+    active = queries.count_unfinished_studies(session, owner_key_id)
+    if active + requested > limit:
+        raise TooManyStudies("unfinished studies", active, requested, limit)
 
 
 def check_optimizer(spec: StudySpec, warm_start: list[float] | None) -> None:
@@ -83,7 +103,9 @@ def create_study(
         spec: the study as submitted.
         owner_key_id: the API key the study belongs to (None: made from the CLI).
         admin: the owner is an admin (no cap; may use any campaign).
-        max_unfinished: most queued, running or paused studies one owner may have.
+        max_unfinished: most queued, running or paused studies one owner may have
+            (:func:`check_study_quota`; None: no limit, as for a campaign's studies, which its
+            creation counted all at once).
         check_settings: build the optimizer once (:func:`check_optimizer`), so that bad settings
             are refused now (HTTP 422, CLI exit 2) rather than failing the study when it first runs
             (which the scheduler does for any study stored without the check).
@@ -93,10 +115,7 @@ def create_study(
         TooManyStudies: the owner is at ``max_unfinished``.
     """
     spec = parse_spec(spec)
-    if max_unfinished is not None and owner_key_id is not None and not admin:
-        active = queries.count_unfinished_studies(session, owner_key_id)
-        if active >= max_unfinished:
-            raise TooManyStudies(f"this key already has {active} unfinished studies (limit {max_unfinished})")
+    check_study_quota(session, owner_key_id, requested=1, limit=max_unfinished, admin=admin)
     if spec.campaign_id is not None:
         campaign = queries.get_campaign(session, spec.campaign_id)
         if campaign is None:

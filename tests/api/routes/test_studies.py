@@ -221,6 +221,7 @@ def test_unfinished_studies_per_key_are_capped(settings, store, keys: Keys) -> N
         ids = [_create(c, keys.owner)["id"] for _ in range(2)]
         r = c.post(f"{API}/studies", json=MINIMAL_SPEC, headers=keys.owner)
         assert r.status_code == 429 and r.json()["error"]["code"] == "too_many_requests"
+        assert r.headers["retry-after"] == str(settings.api_retry_after_s)
         assert c.post(f"{API}/studies", json=MINIMAL_SPEC, headers=keys.other).status_code == 201
         c.post(f"{API}/studies/{ids[0]}/cancel", headers=keys.owner)
         assert c.post(f"{API}/studies", json=MINIMAL_SPEC, headers=keys.owner).status_code == 201

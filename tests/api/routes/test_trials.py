@@ -53,6 +53,7 @@ def test_bad_listing_parameters_are_422(client: TestClient, keys: Keys) -> None:
         r = client.get(f"{url}?{query}", headers=keys.reader)
         assert r.status_code == 422, query
         assert r.json()["error"]["fields"][0]["field"] == field
+        assert r.json()["error"]["fields"][0]["location"] == "query", query
     assert client.get(f"{API}/studies/999/trials", headers=keys.reader).status_code == 404
     assert client.get(url).status_code == 401
 
