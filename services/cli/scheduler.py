@@ -1,8 +1,10 @@
 """``hushtune scheduler``: drive runnable studies and fly queued controller evaluations (distributed mode).
 
 Several schedulers may run against one PostgreSQL database; each study is
-driven by one at a time (leases). SIGTERM/SIGINT stop it between steps and
-release the lease so another scheduler (or this one restarted) takes over. Each scheduler
+driven by one at a time (leases). SIGTERM/SIGINT stop it between steps within the grace
+period (``services.cli._signals``): the lease is released so another scheduler (or this one
+restarted) takes over at once, tasks on the fleet stay adoptable, flights go back to the
+queue, the local pool stops, and it exits 0. Each scheduler
 also dispatches queued flights of controller evaluations (``services.jobs``) through the same
 executor; their claims are compare-and-set, so several schedulers share them too.
 """
@@ -11,15 +13,19 @@ from __future__ import annotations
 
 import argparse
 import logging
-import signal
-from typing import Any
 
 from services.cli._common import add_db_argument, open_database, settings_for
+from services.cli._signals import Shutdown, add_grace_argument, grace_seconds
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
-        "scheduler", help="drive studies from the database (lease, ask, dispatch, tell)"
+        "scheduler",
+        help="drive studies from the database (lease, ask, dispatch, tell)",
+        description="Drive studies from the database (lease, ask, dispatch, tell) and fly queued "
+        "controller evaluations. SIGTERM or SIGINT stops it gracefully: the lease is released, "
+        "work in flight handed back, the pool stopped, exit 0, within the grace period (--grace); "
+        "a second signal, or the grace running out, exits at once with status 1.",
     )
     add_db_argument(p)
     p.add_argument("--executor", choices=["local", "celery"], help="default: HUSHTUNE_EXECUTOR or local")
@@ -31,6 +37,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--max-runtime", type=float, metavar="S", help="exit after S seconds (between studies)")
     p.add_argument("--study", type=int, action="append", help="only this study (repeatable)")
     p.add_argument("--log-level", default="INFO")
+    add_grace_argument(p)
     p.set_defaults(func=handle)
 
 
@@ -43,6 +50,7 @@ def handle(args: argparse.Namespace) -> int:
         level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s"
     )
     settings = settings_for(args, executor=args.executor, broker_url=args.broker, chunk_size=args.chunk_size)
+    grace = grace_seconds(args)
     store = open_database(settings.database_url)
     executor = make_executor(settings, workers=args.workers)
     flights = FlightDispatcher(
@@ -64,15 +72,15 @@ def handle(args: argparse.Namespace) -> int:
         sources=[flights],
     )
 
-    def _stop(signum: int, frame: Any) -> None:
-        scheduler.stop()
-
-    signal.signal(signal.SIGTERM, _stop)
-    signal.signal(signal.SIGINT, _stop)
-    logging.getLogger(__name__).info("scheduler %s started (executor %s)", scheduler.name, executor.name)
+    log = logging.getLogger(__name__)
+    shutdown = Shutdown(grace, scheduler.stop, on_force=getattr(executor, "kill", None)).install()
+    log.info("scheduler %s started (executor %s)", scheduler.name, executor.name)
     try:
         scheduler.run(study_ids=args.study, until_idle=args.until_idle, max_runtime_s=args.max_runtime)
     finally:
         executor.close()
         store.dispose()
+        shutdown.restore()
+    if shutdown.requested:
+        log.info("scheduler %s stopped", scheduler.name)
     return 0

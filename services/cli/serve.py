@@ -6,20 +6,36 @@ flies the controller evaluations (their flights, `services.jobs`) on the same po
 mode (the default with PostgreSQL) runs only the API; schedulers and workers run as
 `hushtune scheduler` and `hushtune worker`. The bind address defaults to 127.0.0.1: exposing the
 API is a deliberate act.
+
+SIGTERM or SIGINT stops it gracefully within the grace period (``services.cli._signals``):
+the server stops accepting requests and closes its connections, the embedded scheduler
+releases its study's lease and hands its flights back, the pool stops, the store is closed,
+and the process exits 0. uvicorn's own signal handling is replaced for this: it re-raises
+the signal after its shutdown, which killed the process before this cleanup ran.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import threading
+import time
+from collections.abc import Iterator
+from typing import Any
 
 from services.cli import CliError
+from services.cli._signals import Shutdown, add_grace_argument, grace_seconds
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
-        "serve", help="run the REST API and dashboard (embedded: plus scheduler and pool)"
+        "serve",
+        help="run the REST API and dashboard (embedded: plus scheduler and pool)",
+        description="Run the REST API and dashboard (embedded: plus a scheduler and a local pool). "
+        "SIGTERM or SIGINT stops it gracefully: the study lease is released, work in flight handed "
+        "back, the pool stopped, exit 0, all within the grace period (--grace); a second signal, or "
+        "the grace running out, exits at once with status 1.",
     )
     p.add_argument("--host", help="bind address (default: HUSHTUNE_HOST or 127.0.0.1)")
     p.add_argument("--port", type=int, help="bind port (default: HUSHTUNE_PORT or 8000)")
@@ -33,6 +49,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, help="local pool size in embedded mode (default: one per core)")
     p.add_argument("--public-read", action="store_true", help="allow GET requests without a key")
     p.add_argument("--log-level", default="info")
+    add_grace_argument(p)
     p.set_defaults(func=handle)
 
 
@@ -51,6 +68,19 @@ def _settings(args: argparse.Namespace):
         raise CliError(str(exc).splitlines()[0]) from None
 
 
+def _server_class() -> Any:
+    import uvicorn
+
+    class Server(uvicorn.Server):
+        """uvicorn's server without its signal handlers (``Shutdown`` owns SIGTERM and SIGINT)."""
+
+        @contextlib.contextmanager
+        def capture_signals(self) -> Iterator[None]:
+            yield
+
+    return Server
+
+
 def handle(args: argparse.Namespace) -> int:
     import uvicorn
 
@@ -59,6 +89,7 @@ def handle(args: argparse.Namespace) -> int:
     from services.store.db import is_sqlite
 
     settings = _settings(args)
+    grace = grace_seconds(args)
     embedded = args.mode == "embedded" or (args.mode == "auto" and is_sqlite(settings.database_url))
     try:
         # Embedded use creates a brand-new SQLite database; a distributed API refuses an unknown schema.
@@ -93,6 +124,7 @@ def handle(args: argparse.Namespace) -> int:
             chunk_size=settings.chunk_size,
             sources=[flights],
         )
+        # A daemon only so that a forced exit never waits for it; a graceful one joins it below.
         thread = threading.Thread(target=scheduler.run, name="hushtune-scheduler", daemon=True)
         thread.start()
     mode = "embedded (API + scheduler + local pool)" if embedded else "distributed (API only)"
@@ -103,15 +135,39 @@ def handle(args: argparse.Namespace) -> int:
         settings.port,
     )
     app = create_app(settings, store)
+    # NOTE: uvicorn's access log records method, path and status only, never headers (the key).
+    config = uvicorn.Config(
+        app,
+        host=settings.host,
+        port=settings.port,
+        log_level=args.log_level.lower(),
+        # Open connections (event streams) get part of the grace, the scheduler and pool the rest.
+        timeout_graceful_shutdown=max(1, int(grace * 0.4)),
+    )
+    server = _server_class()(config)
+    stopped_at: list[float] = []
+
+    def request_stop() -> None:
+        stopped_at.append(time.monotonic())
+        server.should_exit = True
+        if scheduler is not None:
+            scheduler.stop()
+
+    kill = getattr(executor, "kill", None)
+    shutdown = Shutdown(grace, request_stop, on_force=kill).install()
     try:
-        # NOTE: uvicorn's access log records method, path and status only, never headers (the key).
-        uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level.lower())
+        server.run()
     finally:
         if scheduler is not None:
             scheduler.stop()
         if thread is not None:
-            thread.join(timeout=30)
+            spent = time.monotonic() - stopped_at[0] if stopped_at else 0.0
+            thread.join(timeout=max(grace - spent - 1.0, 0.5))
+            if thread.is_alive():
+                log.warning("the scheduler did not stop in time; its work is re-run on the next start")
         if executor is not None:
             executor.close()
         store.dispose()
+        shutdown.restore()
+    log.info("hushtune serve: stopped")
     return 0

@@ -5,10 +5,11 @@ Example::
     hushtune tune --algorithm gwo --mission training_composite --warm-start manual --max-evals 300
 
 The study is created in the database (a new SQLite file is migrated on the
-spot) and driven in this process. Ctrl-C pauses it cleanly (in-flight trials
-are re-run on resume with the same numbers and seeds); running the same
-command again resumes the same study and finishes it. A finished study is not
-re-run: the command prints its result.
+spot) and driven in this process. Ctrl-C (SIGINT, exit 130) or SIGTERM (exit 0)
+pauses it cleanly within the grace period (``services.cli._signals``): in-flight trials
+are re-run on resume with the same numbers and seeds, the lease is released and the pool
+stopped. Running the same command again resumes the same study and finishes it. A
+finished study is not re-run: the command prints its result.
 """
 
 from __future__ import annotations
@@ -17,16 +18,23 @@ import argparse
 import json
 import signal
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
 from services.cli import CliError
 from services.cli._common import add_db_argument, open_database, settings_for
+from services.cli._signals import Shutdown, add_grace_argument, grace_seconds
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("tune", help="run a study to its end (embedded: SQLite + local process pool)")
+    p = subparsers.add_parser(
+        "tune",
+        help="run a study to its end (embedded: SQLite + local process pool)",
+        description="Run a study to its end (embedded: SQLite + local process pool). Ctrl-C (exit 130) "
+        "or SIGTERM (exit 0) pauses it within the grace period (--grace): the lease is released and "
+        "the pool stopped; the same command resumes it. A second signal, or the grace running out, "
+        "exits at once with status 1 (the study still resumes exactly).",
+    )
     p.add_argument(
         "--spec", metavar="FILE", help="a StudySpec JSON file (other study options are then ignored)"
     )
@@ -58,6 +66,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--chunk-size", type=int, help="candidates per task")
     p.add_argument("--json", action="store_true", help="print the result as JSON (no progress bar)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_grace_argument(p)
     p.set_defaults(func=handle)
 
 
@@ -165,6 +174,7 @@ def handle(args: argparse.Namespace) -> int:
 
     spec = build_spec(args)
     settings = settings_for(args, executor=args.executor, chunk_size=args.chunk_size)
+    grace = grace_seconds(args)
     store = open_database(settings.database_url, create_if_blank=True)
     try:
         prepare_warm_starts(store, [spec])  # e.g. Ziegler-Nichols: computed once, outside the write below
@@ -195,15 +205,7 @@ def handle(args: argparse.Namespace) -> int:
         on_progress=bar.update,
         pause_on_stop=True,
     )
-    interrupted = {"n": 0}
-
-    def _on_sigint(signum: int, frame: Any) -> None:
-        interrupted["n"] += 1
-        if interrupted["n"] > 1:
-            raise KeyboardInterrupt
-        scheduler.stop()
-
-    previous = signal.signal(signal.SIGINT, _on_sigint)
+    shutdown = Shutdown(grace, scheduler.stop, on_force=getattr(executor, "kill", None)).install()
     waited = False
     try:
         while True:
@@ -218,15 +220,16 @@ def handle(args: argparse.Namespace) -> int:
             if not waited and not args.json:
                 print("waiting for the previous run's lease to expire...", file=sys.stderr)
                 waited = True
-            time.sleep(1.0)
+            scheduler.stop_event.wait(1.0)
     finally:
-        signal.signal(signal.SIGINT, previous)
         bar.close()
         executor.close()
+        shutdown.restore()
     stopped = outcome == Driven.NOT_ACQUIRED and scheduler.stop_event.is_set()
     if outcome in (Driven.STOPPED, Driven.PAUSED) or stopped:
         print(f"study {study_id} paused; run the same command again to resume", file=sys.stderr)
-        return 130
+        # Ctrl-C keeps the shell's convention (130); SIGTERM is a service manager's normal stop (0).
+        return 0 if shutdown.signum == signal.SIGTERM else 130
     _report(store, study_id, args)
     return 0 if outcome == Driven.COMPLETED else 1
 

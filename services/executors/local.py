@@ -3,13 +3,26 @@
 Processes are spawned (not forked), so a worker never inherits the parent's
 database connections or thread state, and each pins numba/BLAS to one thread
 before importing the simulator: parallelism is one process per core.
+
+Pool processes never outlive their parent: each one asks the kernel for SIGTERM when the
+parent dies (``prctl(PR_SET_PDEATHSIG)`` on Linux, which also fires while the process is
+inside a compiled kernel) and watches ``os.getppid()`` every half second everywhere, so a
+SIGKILLed ``serve``, ``scheduler`` or ``tune`` leaves no orphan behind. ``close()`` does not
+wait for running chunks: every caller has forgotten them by then (their trials are re-run
+on resume), so it stops the processes at once.
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import multiprocessing
 import os
+import signal
 import socket
+import sys
+import threading
+import time
 import uuid
 from collections.abc import Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -18,8 +31,37 @@ from typing import Any
 
 from services.executors.base import EVALUATION, Executor, Item, Outcome
 
+PARENT_WATCH_S = 0.5
+"""How often a pool process checks that its parent still runs [s]."""
+_PR_SET_PDEATHSIG = 1
 
-def _init_worker() -> None:
+
+def _watch_parent(parent_pid: int, deathsig: bool) -> None:
+    """Exit this pool process as soon as ``parent_pid`` is no longer its parent (it died).
+
+    Args:
+        deathsig: also ask Linux for SIGTERM on the parent's death. The kernel sends it when
+            the parent THREAD that spawned us ends, so only a pool spawned by the main thread
+            (which lives as long as its process) sets it.
+    """
+    if deathsig and sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+        except (OSError, AttributeError):
+            pass  # the polling thread below still catches it
+
+    def poll() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(PARENT_WATCH_S)
+        os._exit(0)  # reparented: the parent is gone, and nobody will read our results
+
+    threading.Thread(target=poll, name="hushtune-parent-watch", daemon=True).start()
+
+
+def _init_worker(parent_pid: int | None = None, deathsig: bool = False) -> None:
+    if parent_pid is not None:
+        _watch_parent(parent_pid, deathsig)  # first: the parent may die while we import the simulator
     from worker.evaluate import pin_threads
 
     pin_threads(1)
@@ -74,7 +116,12 @@ class LocalExecutor(Executor):
     def _ensure_pool(self) -> ProcessPoolExecutor:
         if self._pool is None:
             ctx = multiprocessing.get_context("spawn")
-            self._pool = ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_init_worker)
+            # The warm-ups below spawn every process now, from this thread (one per submit
+            # while none is idle), so the death signal is tied to this thread's life.
+            deathsig = threading.current_thread() is threading.main_thread()
+            self._pool = ProcessPoolExecutor(
+                self.workers, mp_context=ctx, initializer=_init_worker, initargs=(os.getpid(), deathsig)
+            )
             for _ in range(self.workers):
                 self._pool.submit(_warm)  # not tracked: its outcome is never reported
         return self._pool
@@ -143,10 +190,46 @@ class LocalExecutor(Executor):
     def outstanding(self) -> int:
         return len(self._futures)
 
-    def close(self) -> None:
-        for fut in self._futures:
-            fut.cancel()
+    def pids(self) -> list[int]:
+        """The pool's process ids (empty before the pool starts)."""
+        procs = getattr(self._pool, "_processes", None) or {}
+        return sorted(int(pid) for pid in procs)
+
+    def kill(self) -> None:
+        """SIGKILL the pool processes now, without waiting (a forced exit of the parent)."""
+        try:
+            pids = self.pids()
+        except RuntimeError:  # the pool's manager thread changed the dict meanwhile
+            return
+        for pid in pids:
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+
+    def close(self, timeout: float = 5.0) -> None:
+        """Forget every task and stop the processes now (running chunks are not waited for).
+
+        Processes that do not exit within ``timeout`` seconds of SIGTERM are killed.
+        """
         self._futures.clear()
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        # NOTE: ProcessPoolExecutor has no public handle on its processes; `_processes`
+        # (pid -> Process, cleared by shutdown) is stable across CPython 3.8-3.13.
+        # Terminating them makes the shutdown immediate instead of waiting for the chunks
+        # they are running.
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        # Cancel what waits and wake the pool's manager thread FIRST: it then drops the
+        # cancelled futures before it notices the processes end (CPython 3.11 raises in its
+        # manager thread if a cancelled future is still pending when the pool breaks).
+        pool.shutdown(wait=False, cancel_futures=True)
+        for proc in procs:
+            if proc.is_alive():
+                proc.terminate()
+        end = time.monotonic() + timeout
+        for proc in procs:
+            proc.join(max(end - time.monotonic(), 0.0))
+            if proc.is_alive():
+                proc.kill()
+                proc.join(1.0)
+        pool.shutdown(wait=True, cancel_futures=True)

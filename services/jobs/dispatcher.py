@@ -12,6 +12,11 @@ a study; the dispatcher then
    after a look that found nothing it waits ``look_every_s`` before the next (each look is a
    database round trip: 3-9 ms on this shared machine, ``benchmarks/jobs.py``).
 
+``hand_back(executor)`` (a graceful stop) forgets this dispatcher's tasks and puts their flights
+back in the queue at once, without counting the dispatch; a scheduler that crashed instead is
+recognized by its successor's first sweep (``records.abandoned``: a gone claimant of this host,
+or a silent one after ``heartbeat_ttl_s``).
+
 ``accept(outcomes)`` stores results (a result is final, whichever dispatch delivered it) and
 ends a dispatch whose current task reported an error; a dispatch that ends without a result goes
 back to the queue until ``max_attempts`` dispatches, then fails with the reason. When the last
@@ -25,10 +30,7 @@ through the deadline); the scheduler never sees them.
 from __future__ import annotations
 
 import logging
-import os
-import socket
 import time
-import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -37,6 +39,7 @@ from sqlalchemy.orm import Session
 from hushtune.names import EvaluationStatus
 from services.executors.base import FLIGHT, Executor, Outcome
 from services.jobs import records
+from services.liveness import process_name
 from services.store.db import Store, StoreError
 from services.store.models import Flight
 
@@ -95,7 +98,7 @@ class FlightDispatcher:
         if deadline_s <= 0 or heartbeat_ttl_s <= 0:
             raise ValueError("deadline_s and heartbeat_ttl_s must be > 0")
         self.store = store
-        self.name = name or f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:8]}"
+        self.name = name or process_name()
         self.deadline_s = deadline_s
         self.max_attempts = max_attempts
         self.heartbeat_ttl_s = heartbeat_ttl_s
@@ -127,6 +130,30 @@ class FlightDispatcher:
                 self._next_look = now + self.look_every_s  # nothing queued: look again later
         except StoreError as exc:
             log.warning("flights: database unavailable (%s); retrying", exc)
+
+    def hand_back(self, executor: Executor) -> int:
+        """Give every outstanding dispatch back to the queue (a graceful stop); return how many.
+
+        The tasks are forgotten (a local pool's work dies with it; a fleet's result would come
+        back to nobody), and the flights are queued again with their attempt uncounted, so the
+        next scheduler flies them at once. A database outage leaves them to the successor's sweep.
+        """
+        if not self._sent:
+            return 0
+        executor.forget(sorted({sent.task_id for sent in self._sent.values()}))
+        sent, self._sent = self._sent, {}
+        try:
+            with self.store.transaction(write=True) as s:
+                n = sum(
+                    records.hand_back(s, fid, claimed_by=self.name, attempts=x.attempts)
+                    for fid, x in sorted(sent.items())
+                )
+        except StoreError as exc:
+            log.warning("flights: could not hand back %d dispatches (%s)", len(sent), exc)
+            return 0
+        if n:
+            log.info("flights: handed %d dispatches back to the queue", n)
+        return n
 
     def accept(self, outcomes: Sequence[Outcome]) -> None:
         """Store the outcomes of flights (keys ``job:<id>``); others are ignored."""

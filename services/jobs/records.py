@@ -19,6 +19,7 @@ from sqlalchemy.orm import Session
 
 from hushtune.names import FINAL_EVALUATION_STATUSES, EvaluationStatus
 from services.jobs.aggregate import aggregate, mean
+from services.liveness import is_gone
 from services.store.models import Controller, ControllerEvaluation, Flight, utcnow
 
 RESULT_PARTS: tuple[str, ...] = ("evaluation", "trace", "noise_map")
@@ -212,7 +213,10 @@ def end_dispatch(
 def abandoned(
     session: Session, name: str, heartbeat_ttl_s: float, mine: Sequence[int]
 ) -> list[tuple[int, str | None, int, str]]:
-    """Running flights whose deadline passed or whose claimant stopped beating (not ``mine``).
+    """Running flights whose deadline passed, whose claimant stopped beating, or is gone (not ``mine``).
+
+    A claimant that is gone (``services.liveness.is_gone``: a crashed process of this host)
+    is not waited for: its flights go back to the queue on the first sweep of a successor.
 
     Returns:
         ``(flight id, claimant, attempts, reason)`` for each, to end with `end_dispatch`.
@@ -221,23 +225,56 @@ def abandoned(
     silent = now - dt.timedelta(seconds=heartbeat_ttl_s)
     rows = session.execute(
         select(Flight.id, Flight.claimed_by, Flight.attempts, Flight.deadline_at, Flight.heartbeat_at).where(
-            Flight.status == EvaluationStatus.RUNNING,
-            (Flight.deadline_at < now) | (Flight.heartbeat_at < silent) | Flight.heartbeat_at.is_(None),
+            Flight.status == EvaluationStatus.RUNNING
         )
     ).all()
     out = []
     own = set(mine)
+    verdicts: dict[str | None, bool] = {}
     for r in rows:
         if r.id in own:
             continue  # this scheduler tracks it (its own deadline applies)
+        if r.claimed_by not in verdicts:
+            verdicts[r.claimed_by] = r.claimed_by != name and is_gone(r.claimed_by)
         if r.deadline_at is not None and r.deadline_at < now:
             reason = "no result before the flight's deadline"
+        elif verdicts[r.claimed_by]:
+            reason = f"scheduler {r.claimed_by} is gone"
+        elif r.heartbeat_at is not None and r.heartbeat_at >= silent:
+            continue  # a live claim
         elif r.claimed_by == name:
             reason = "this scheduler lost track of the dispatch"
         else:
             reason = f"scheduler {r.claimed_by} stopped (no heartbeat for {heartbeat_ttl_s:g} s)"
         out.append((int(r.id), r.claimed_by, int(r.attempts), reason))
     return out
+
+
+def hand_back(session: Session, flight_id: int, *, claimed_by: str, attempts: int) -> bool:
+    """Queue a claimed flight again without counting the dispatch (a graceful stop, not a failure).
+
+    Like `end_dispatch`, only the dispatch the caller holds is touched. Returns True if it was.
+    """
+    won = session.execute(
+        update(Flight)
+        .where(
+            Flight.id == flight_id,
+            Flight.status == EvaluationStatus.RUNNING,
+            Flight.claimed_by == claimed_by,
+            Flight.attempts == attempts,
+        )
+        .values(
+            status=EvaluationStatus.QUEUED,
+            attempts=Flight.attempts - 1,
+            claimed_by=None,
+            task_id=None,
+            deadline_at=None,
+            heartbeat_at=None,
+        )
+        .returning(Flight.id)
+        .execution_options(synchronize_session=False)
+    ).first()
+    return won is not None
 
 
 def finish_evaluation(session: Session, evaluation_id: int) -> EvaluationStatus | None:

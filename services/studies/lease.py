@@ -11,6 +11,9 @@ Contract:
   takeover waits for our transaction to end.
 - Times are the schedulers' UTC clocks; leases are tens of seconds, far above
   any sane clock skew.
+- A lease whose holder is known to be gone (``services.liveness.is_gone``: a crashed
+  process of this host) counts as free at once, so a restarted scheduler or ``tune`` does
+  not wait out the TTL; the takeover is still a compare-and-set on the holder's name.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from sqlalchemy import CursorResult, or_, select, update
 from sqlalchemy.orm import Session
 
 from hushtune.names import RUNNABLE_STUDY_STATUSES, StudyStatus
+from services.liveness import is_gone
 from services.store.models import Study, utcnow
 
 
@@ -30,18 +34,31 @@ class LeaseLost(Exception):
 
 
 def runnable_study_ids(session: Session, limit: int = 20, only: list[int] | None = None) -> list[int]:
-    """Studies waiting for a scheduler: runnable and with a free or expired lease, oldest first."""
+    """Studies waiting for a scheduler: runnable, lease free, expired or its holder gone; oldest first."""
     now = utcnow()
+    free = or_(Study.lease_owner.is_(None), Study.lease_expires_at < now)
     stmt = (
         select(Study.id)
         .where(Study.status.in_(RUNNABLE_STUDY_STATUSES))
-        .where(or_(Study.lease_owner.is_(None), Study.lease_expires_at < now))
+        .where(or_(free, Study.lease_owner.in_(_gone_holders(session, only))))
         .order_by(Study.created_at, Study.id)
         .limit(limit)
     )
     if only is not None:
         stmt = stmt.where(Study.id.in_(only))
     return list(session.scalars(stmt))
+
+
+def _gone_holders(session: Session, only: list[int] | None = None) -> list[str]:
+    """The holders of live (unexpired) leases on runnable studies whose process is gone."""
+    stmt = (
+        select(Study.lease_owner)
+        .where(Study.status.in_(RUNNABLE_STUDY_STATUSES), Study.lease_expires_at >= utcnow())
+        .distinct()
+    )
+    if only is not None:
+        stmt = stmt.where(Study.id.in_(only))
+    return [owner for owner in session.scalars(stmt) if owner is not None and is_gone(owner)]
 
 
 def has_runnable(session: Session, only: list[int] | None = None) -> bool:
@@ -53,13 +70,20 @@ def has_runnable(session: Session, only: list[int] | None = None) -> bool:
 
 
 def acquire(session: Session, study_id: int, owner: str, ttl_s: float) -> bool:
-    """Take the lease on a runnable study; True if this scheduler now holds it."""
+    """Take the lease on a runnable study; True if this scheduler now holds it.
+
+    A lease held by a gone process (``services.liveness``) is taken over at once.
+    """
     now = utcnow()
+    holder = session.scalar(select(Study.lease_owner).where(Study.id == study_id))
+    takeable = [Study.lease_owner.is_(None), Study.lease_owner == owner, Study.lease_expires_at < now]
+    if holder is not None and holder != owner and is_gone(holder):
+        takeable.append(Study.lease_owner == holder)  # still a compare-and-set on what we read
     result = session.execute(
         update(Study)
         .where(Study.id == study_id)
         .where(Study.status.in_(RUNNABLE_STUDY_STATUSES))
-        .where(or_(Study.lease_owner.is_(None), Study.lease_owner == owner, Study.lease_expires_at < now))
+        .where(or_(*takeable))
         .values(
             lease_owner=owner,
             lease_expires_at=now + dt.timedelta(seconds=ttl_s),

@@ -15,7 +15,13 @@ database (PostgreSQL), and a study is never driven by two at once (see
    transaction per batch; when every slot is final, ``tell`` the generation in trial
    order and commit the state;
 6. stop on the budget (evaluations, active seconds summed across restarts,
-   target cost), pause or cancel; store the best controller at the end.
+   target cost), pause or cancel; store the best controller at the end. A study whose
+   budget ran out without a single completed trial ends ``failed``, with the most common
+   trial error as its reason (there is no best to report).
+
+On ``stop()`` (SIGTERM/SIGINT of the commands) the study's lease is released between two
+checks, its in-flight tasks are forgotten (a fleet's tasks stay adoptable through the task
+ids in the trials table) and every work source hands its dispatches back (``run``).
 
 The scheduler shares its executor with work sources (``services.studies.sharing``):
 it dispatches them while it waits and forgets only its own studies' tasks.
@@ -32,22 +38,20 @@ from __future__ import annotations
 
 import datetime as dt
 import logging
-import os
-import socket
 import threading
 import time
-import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
 
 import numpy as np
-from sqlalchemy import insert, select, update
+from sqlalchemy import func, insert, select, update
 
 from hushtune.names import FINAL_TRIAL_STATUSES, N_GAINS, Seeding, StudyStatus, TrialStatus
 from services.executors.base import Executor, Outcome
 from services.executors.source import DISPATCH_EVERY_S, WorkSource
+from services.liveness import process_name
 from services.store.db import Store, StoreError, StoreUnavailable
 from services.store.models import Study, Trial, utcnow
 from services.studies import lease as leases
@@ -166,7 +170,7 @@ class Scheduler:
             raise ValueError("lease_ttl_s and batch_deadline_s must be > 0")
         self.store = store
         self.executor = executor
-        self.name = name or f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:8]}"
+        self.name = name or process_name()
         self.lease_ttl_s = lease_ttl_s
         self.batch_deadline_s = batch_deadline_s
         self.max_attempts = max_attempts
@@ -195,6 +199,27 @@ class Scheduler:
             until_idle: return as soon as no runnable study is waiting.
             max_runtime_s: return after this long (between studies).
         """
+        try:
+            self._run(study_ids, until_idle, max_runtime_s)
+        finally:
+            self.hand_back()
+
+    def hand_back(self) -> None:
+        """Let every work source give its outstanding dispatches back (``hand_back(executor)``).
+
+        Called when the loop ends (stopped, idle, out of time, or by an error), so the next
+        scheduler flies them at once instead of waiting for a heartbeat or deadline to expire.
+        """
+        for src in self.shared.sources:
+            give_back = getattr(src, "hand_back", None)
+            if give_back is None:
+                continue
+            try:
+                give_back(self.executor)
+            except Exception:  # never mask the loop's own exit (or its exception)
+                log.exception("work source %r could not hand its work back", src.prefix)
+
+    def _run(self, study_ids: list[int] | None, until_idle: bool, max_runtime_s: float | None) -> None:
         t0 = time.monotonic()
         while not self.stop_event.is_set():
             if max_runtime_s is not None and time.monotonic() - t0 > max_runtime_s:
@@ -349,6 +374,10 @@ class Scheduler:
                 if reason is not None and study.baseline is None and study.n_done > 0:
                     # A study from before baselines were stored: evaluate it on its own first.
                     gen = self._generation([self._baseline_slot(study, ctx)])
+                elif reason is not None and study.n_complete == 0 and study.n_failed > 0:
+                    study.error = self._failure_reason(s, study)
+                    self._finish(s, study, StudyStatus.FAILED, reason)
+                    return Driven.FAILED
                 elif reason is not None:
                     self._finish(s, study, StudyStatus.COMPLETED, reason)
                     return Driven.COMPLETED
@@ -438,6 +467,20 @@ class Scheduler:
         study.finished_at = utcnow()
         records.store_best_controller(s, study)
         leases.release(s, study.id, self.name)
+
+    @staticmethod
+    def _failure_reason(s: Any, study: Study) -> str:
+        """Why a study without a completed trial failed: its most common trial error (the first on ties)."""
+        row = s.execute(
+            select(Trial.error, func.count().label("n"), func.min(Trial.number).label("first"))
+            .where(Trial.study_id == study.id, Trial.status == TrialStatus.FAILED)
+            .group_by(Trial.error)
+            .order_by(func.count().desc(), func.min(Trial.number))
+            .limit(1)
+        ).first()
+        error = (row.error if row is not None else None) or "unknown error"
+        n = study.n_failed
+        return f"every trial failed ({n} of {n}); most common error: {error}"[:4000]
 
     @staticmethod
     def _budget_reason(study: Study) -> str | None:

@@ -144,3 +144,41 @@ def wait_for(predicate: Any, timeout: float, step: float = 0.1) -> bool:
             return True
         time.sleep(step)
     return bool(predicate())
+
+
+# ---------------------------------------------------------------------- process trees (Linux /proc)
+def _ppid_and_state(pid: int) -> tuple[int, str] | None:
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            fields = fh.read().rsplit(b")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return int(fields[1]), fields[0].decode()
+
+
+def descendants(root: int) -> set[int]:
+    """Every live process below ``root`` (children, their children...), from /proc."""
+    parents: dict[int, list[int]] = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            info = _ppid_and_state(int(entry))
+            if info is not None and info[1] not in ("Z", "X"):
+                parents.setdefault(info[0], []).append(int(entry))
+    out: set[int] = set()
+    todo = [root]
+    while todo:
+        for child in parents.get(todo.pop(), []):
+            if child not in out:
+                out.add(child)
+                todo.append(child)
+    return out
+
+
+def alive(pids: set[int]) -> set[int]:
+    """The pids of ``pids`` that still run (a zombie waiting for its reaper does not)."""
+    out = set()
+    for pid in pids:
+        info = _ppid_and_state(pid)
+        if info is not None and info[1] not in ("Z", "X"):
+            out.add(pid)
+    return out
