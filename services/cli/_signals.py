@@ -20,6 +20,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -86,6 +87,7 @@ class Shutdown:
         self.on_force = on_force
         self.signum: int | None = None
         self._timer: threading.Timer | None = None
+        self._deadline = 0.0
         self._previous: dict[int, Any] = {}
 
     @property
@@ -100,12 +102,30 @@ class Shutdown:
         return self
 
     def restore(self) -> None:
-        """Put the previous handlers back and cancel the watchdog (the command is done)."""
-        if self._timer is not None:
-            self._timer.cancel()
+        """Put the previous handlers back (the command's cleanup is done).
+
+        After a stop signal the watchdog stays armed, now exiting 0: the cleanup is complete, so
+        an interpreter exit that hangs (a stuck non-daemon thread of a library) only costs
+        the rest of the grace, never a SIGKILL from the service manager.
+        """
         for sig, handler in self._previous.items():
             signal.signal(sig, handler)
         self._previous.clear()
+        if self._timer is None:
+            return
+        self._timer.cancel()
+        left = self._deadline - time.monotonic()
+        self._timer = threading.Timer(max(left, 0.0), self._exit_done)
+        self._timer.daemon = True
+        self._timer.start()
+
+    @staticmethod
+    def _exit_done() -> None:
+        log.warning("cleanup done but the process did not exit within the grace; exiting now")
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        os._exit(0)
 
     def _handle(self, signum: int, frame: Any) -> None:
         if self.signum is not None:
@@ -117,6 +137,7 @@ class Shutdown:
             signal.Signals(signum).name,
             self.grace_s,
         )
+        self._deadline = time.monotonic() + self.grace_s
         why = f"grace of {self.grace_s:g} s exceeded"
         self._timer = threading.Timer(self.grace_s, self.force, args=(why,))
         self._timer.daemon = True

@@ -82,3 +82,17 @@ def test_a_study_whose_every_trial_fails_ends_failed_with_the_reason(
         assert study.error is not None and "every trial failed (6 of 6)" in study.error
         assert "InjectedFault" in study.error and study.finished_at is not None
         assert study.lease_owner is None and study.best_cost is None
+
+
+def test_the_grace_period_is_a_positive_number_or_a_one_line_error(
+    tmp_path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:  # type: ignore[no-untyped-def]
+    from services.cli import main
+
+    db = f"sqlite:///{tmp_path / 'x.db'}"
+    assert main(["scheduler", "--db", db, "--grace", "0"]) == 2
+    assert "--grace: must be a positive number of seconds" in capsys.readouterr().err
+    monkeypatch.setenv("HUSHTUNE_SHUTDOWN_GRACE_S", "soon")
+    assert main(["scheduler", "--db", db]) == 2
+    err = capsys.readouterr().err
+    assert "HUSHTUNE_SHUTDOWN_GRACE_S: not a number" in err and "Traceback" not in err
