@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import re
 import signal
 import socket
 import subprocess
@@ -291,7 +292,7 @@ def test_worker_sigterm_hands_its_batch_back_to_another_worker(
     pg_url: str, redis_url: str, tmp_path: Path, local_pool: LocalExecutor
 ) -> None:
     # One chunk of the whole generation (seconds of work on one worker process), so the batch
-    # is surely still running when the grace's drain time (2 s of 4) is over and it is handed back.
+    # is surely unfinished when the grace's drain time (2 s of 4) is over and it is handed back.
     n = 48
     store = Store(pg_url)
     with store.transaction(write=True) as s:
@@ -315,10 +316,14 @@ def test_worker_sigterm_hands_its_batch_back_to_another_worker(
         # Status 0 also says the grace's watchdog did not fire (it exits 1); the margin is the reaping.
         assert rc == 0 and took <= grace + 0.5, (rc, took, log0.read_text()[-3000:])
         assert vanish(tree, 2.0), _cmdlines(alive(tree))
-        assert "handing 1 running batches back" in log0.read_text(), log0.read_text()[-3000:]
-        with celery_workers(redis_url, 1, log_dir=tmp_path):  # another worker takes it up
+        # The batch it held was not finished: it went back to the queue (handed back by the
+        # drain, or returned by Celery if the pool had not started it yet)...
+        held = re.findall(r"evaluate_batch\[(\w+)\] received", log0.read_text())
+        assert held and f"{held[0]}] succeeded" not in log0.read_text(), log0.read_text()[-3000:]
+        with celery_workers(redis_url, 1, log_dir=tmp_path):  # ...and another worker takes it up
             driver.join(timeout=120)
         executor.close()
+        assert f"evaluate_batch[{held[0]}] succeeded" in (tmp_path / "worker0.log").read_text()
     finally:
         stop(w0)
     assert outcome == ["completed"]
