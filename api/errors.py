@@ -31,6 +31,7 @@ from pydantic import BaseModel, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from hushtune import errors as domain
+from hushtune.limits import printable
 from services.store.db import StoreConflict, StoreUnavailable
 from services.studies.service import TooManyStudies
 
@@ -156,6 +157,8 @@ def field_errors(errors: Sequence[dict[str, Any]]) -> list[FieldError]:
         # Union members add their tag to the path (`SearchBox`, `literal['bounded','wide']`,
         # `function-after[...]`); drop them so the path names the field itself.
         loc = [p for p in loc if not ("[" in p or "(" in p or p[:1].isupper() or p in _UNION_TAGS)]
+        # A key of the request (`{"gains": {"\n": 1}}`) is part of the path: keep messages one line.
+        loc = [printable(p) for p in loc]
         field = ".".join(loc) if loc else location
         reason = str(err.get("msg", "invalid value")).removeprefix("Value error, ")
         if err.get("type") == "json_invalid":

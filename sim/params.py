@@ -17,6 +17,7 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
+from hushtune.errors import FieldError
 from sim.missions import Mission, load_mission
 
 KNOT_M_S = 0.514444
@@ -65,6 +66,23 @@ class Environment:
     air_density_kg_m3: float = 1.225
 
 
+W20_KNOTS_RANGE = (0.0, 100.0)
+"""Wind speed at 20 ft [kt]: calm to well past MIL-F-8785C's "severe" (45 kt)."""
+MIN_AIRSPEED_RANGE_M_S = (0.0, 100.0)
+"""Floor on the advection speed [m/s]: twice the fastest cruise speed a mission may ask for."""
+MIN_ALTITUDE_RANGE_FT = (1.0, 1000.0)
+"""Floor on h in the scale lengths [ft]: positive (L = h); MIL-F-8785C's low-altitude form ends at 1000 ft."""
+MAX_TURBULENCE_SEED = 2**32 - 1
+
+
+def _in_range(name: str, value: Any, lo: float, hi: float, unit: str) -> None:
+    """Raise FieldError naming ``name`` unless ``value`` is a real number in [lo, hi]."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise FieldError(name, f"must be a finite number in [{lo:g}, {hi:g}] {unit}, got {value!r}")
+    if not lo <= value <= hi:
+        raise FieldError(name, f"must be in [{lo:g}, {hi:g}] {unit}, got {value!r}")
+
+
 @dataclass(frozen=True)
 class TurbulenceSettings:
     """Dryden turbulence, MIL-F-8785C low altitude (physics.md, Turbulence).
@@ -93,10 +111,22 @@ class TurbulenceSettings:
     paper_thrust_augmentation: bool = False
 
     def __post_init__(self) -> None:
+        # Physical ranges, checked here so that no setting reaches the compiled kernel that it
+        # cannot fly (a floor of 0 ft makes the scale lengths 0 and the filters divide by it).
+        # Each failure is a FieldError naming the setting (callers add their own prefix).
+        for name in ("enabled", "paper_thrust_augmentation"):
+            if not isinstance(getattr(self, name), bool):
+                raise FieldError(name, f"must be true or false, got {getattr(self, name)!r}")
         if self.seed_mode not in ("per_evaluation", "fixed"):
-            raise ValueError("turbulence.seed_mode must be 'per_evaluation' or 'fixed'")
-        if not (math.isfinite(self.w20_knots) and self.w20_knots >= 0):
-            raise ValueError("turbulence.w20_knots must be finite and >= 0")
+            raise FieldError("seed_mode", "must be 'per_evaluation' or 'fixed'")
+        if isinstance(self.fixed_seed, bool) or not isinstance(self.fixed_seed, int) or not (
+            0 <= self.fixed_seed <= MAX_TURBULENCE_SEED
+        ):
+            raise FieldError("fixed_seed", f"must be an integer in [0, {MAX_TURBULENCE_SEED}]")
+        _in_range("w20_knots", self.w20_knots, *W20_KNOTS_RANGE, "kt")
+        if self.min_airspeed_m_s is not None:
+            _in_range("min_airspeed_m_s", self.min_airspeed_m_s, *MIN_AIRSPEED_RANGE_M_S, "m/s")
+        _in_range("min_altitude_ft", self.min_altitude_ft, *MIN_ALTITUDE_RANGE_FT, "ft")
 
 
 @cache

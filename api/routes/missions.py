@@ -12,6 +12,7 @@ from api.present.catalog import mission_public
 from api.schemas.missions import MissionCreate, MissionPublic, MissionsPublic
 from services import catalog
 from services.store import queries
+from services.studies.spec import MissionName
 
 router = APIRouter(prefix="/missions", tags=["missions"])
 
@@ -37,7 +38,7 @@ def list_missions(
 
 @router.get("/{mission}", response_model=MissionPublic)
 def get_mission(
-    mission: Annotated[str, Path(min_length=1, max_length=100, description="Mission id or name.")],
+    mission: Annotated[MissionName, Path(description="Mission id or name.")],
     store: StoreDep,
     principal: ReadKey,
 ) -> MissionPublic:

@@ -8,7 +8,8 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from api.schemas.common import Page, PublicModel
-from services.studies.spec import ALGORITHMS, Budget, StudySpec
+from hushtune.limits import SEED_MAX
+from services.studies.spec import ALGORITHMS, Budget, Description, MissionName, Name, StudySpec
 
 Algorithm = Literal[ALGORITHMS]  # type: ignore[valid-type]
 MAX_CAMPAIGN_STUDIES = 64
@@ -25,13 +26,13 @@ class CampaignCreate(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    name: str = Field(min_length=1, max_length=200)
-    description: str = Field(default="", max_length=2000)
+    name: Name
+    description: Description = ""
     algorithms: list[Algorithm] = Field(default_factory=list, max_length=len(ALGORITHMS))
     cases: list[Literal[1, 2, 3]] = Field(default_factory=list, max_length=3)
-    mission: str = Field(default="training_composite", min_length=1, max_length=200)
+    mission: MissionName = "training_composite"
     budget: Budget | None = None
-    seed: int = Field(0, ge=0, le=2**32 - 1)
+    seed: int = Field(0, ge=0, le=SEED_MAX)
     studies: list[StudySpec] = Field(default_factory=list, max_length=MAX_CAMPAIGN_STUDIES)
 
     @model_validator(mode="after")

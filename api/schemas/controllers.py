@@ -4,11 +4,20 @@ from __future__ import annotations
 
 import datetime as dt
 import math
+from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator
 
 from api.schemas.common import Page, PublicModel
 from hushtune.names import GAIN_NAMES
+from services.studies.spec import Description
+
+
+def _gain(value: float) -> float:
+    """One gain: finite and non-negative (each is named by its own field, ``gains.kp_pos``)."""
+    if not math.isfinite(value) or value < 0:
+        raise ValueError("a gain must be finite and non-negative")
+    return value
 
 
 class ControllerCreate(BaseModel):
@@ -17,8 +26,8 @@ class ControllerCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     name: str = Field(min_length=1, max_length=200, pattern=r"^[A-Za-z0-9_.:-]+$")
-    description: str = Field(default="", max_length=2000)
-    gains: dict[str, float]
+    description: Description = ""
+    gains: dict[str, Annotated[float, AfterValidator(_gain)]]
 
     @field_validator("gains")
     @classmethod
@@ -26,12 +35,10 @@ class ControllerCreate(BaseModel):
         missing = [n for n in GAIN_NAMES if n not in value]
         unknown = [n for n in value if n not in GAIN_NAMES]
         if unknown:
-            raise ValueError(f"unknown gain(s) {', '.join(unknown)}; expected {', '.join(GAIN_NAMES)}")
+            shown = ", ".join(repr(n)[:40] for n in unknown[:5])
+            raise ValueError(f"unknown gain(s) {shown}; expected {', '.join(GAIN_NAMES)}")
         if missing:
             raise ValueError(f"missing gain(s) {', '.join(missing)}")
-        bad = [n for n, v in value.items() if not math.isfinite(v) or v < 0]
-        if bad:
-            raise ValueError(f"gains must be finite and non-negative: {', '.join(bad)}")
         return {n: float(value[n]) for n in GAIN_NAMES}
 
 

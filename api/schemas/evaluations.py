@@ -13,7 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from api.schemas.common import Page, PublicModel
 from hushtune.names import EvaluationStatus
 from services.jobs.queries import MAX_SEEDS as MAX_EVALUATION_SEEDS
-from services.studies.spec import TurbulenceSpec, WaypointSpec
+from services.studies.spec import MAX_WAYPOINTS, CostWeights, MissionName, TurbulenceSpec, WaypointSpec
 
 
 class EvaluationCreate(BaseModel):
@@ -21,7 +21,7 @@ class EvaluationCreate(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    mission: str | list[WaypointSpec] = Field(
+    mission: MissionName | list[WaypointSpec] = Field(
         default="unseen_test", description="A mission name (packaged or stored) or a list of waypoints."
     )
     turbulence: TurbulenceSpec = Field(default_factory=TurbulenceSpec)
@@ -31,7 +31,14 @@ class EvaluationCreate(BaseModel):
         max_length=MAX_EVALUATION_SEEDS,
         description="Turbulence seeds; results are averaged over them.",
     )
-    cost_weights: dict[str, float] | None = None
+    cost_weights: CostWeights | None = None
+
+    @field_validator("mission")
+    @classmethod
+    def _waypoint_count(cls, value: str | list[WaypointSpec]) -> str | list[WaypointSpec]:
+        if isinstance(value, list) and not 1 <= len(value) <= MAX_WAYPOINTS:
+            raise ValueError(f"a mission needs 1 to {MAX_WAYPOINTS} waypoints, got {len(value)}")
+        return value
 
     @field_validator("seeds")
     @classmethod

@@ -10,6 +10,7 @@ from api.schemas.common import Page, PublicModel
 from hushtune.names import MAX_ALTITUDE_M as Z_MAX_M
 from hushtune.names import MAX_COORDINATE_M as XY_LIMIT_M
 from hushtune.names import MAX_CRUISE_SPEED_M_S, MAX_WAYPOINTS
+from services.studies.spec import Description
 
 
 class Waypoint(BaseModel):
@@ -29,7 +30,7 @@ class MissionCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     name: str = Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_.-]+$")
-    description: str = Field(default="", max_length=2000)
+    description: Description = ""
     waypoints: list[Waypoint] = Field(min_length=1, max_length=MAX_WAYPOINTS)
 
     @field_validator("waypoints")

@@ -83,9 +83,10 @@ def _scenario_of(
 ) -> dict[str, Any]:
     """The scenario, resolved by the study service's own rules (same validation as a study)."""
     from services.studies.resolve import build_scenario
-    from services.studies.spec import StudySpec
+    from services.studies.spec import parse_spec
 
-    stand_in = StudySpec.model_validate(
+    # parse_spec: a FieldError naming the request's field (mission, turbulence..., cost_weights.x).
+    stand_in = parse_spec(
         {
             "name": "evaluation",
             "algorithm": "random",

@@ -5,7 +5,7 @@ Every optimizer works in the unit box; `Box` maps to gains. Algorithms:
 package does not import torch, optuna or any algorithm module.
 """
 
-from services.optimizers._base import Optimizer
+from services.optimizers._base import MAX_PLANNED_EVALUATIONS, MAX_POPULATION, Optimizer
 from services.optimizers._registry import ALGORITHMS, make_optimizer, optimizer_class, restore
 from services.optimizers.box import GAIN_NAMES, MANUAL_GAINS, Box, make_box, parse_bounds, preset_box
 
@@ -13,6 +13,8 @@ __all__ = [
     "ALGORITHMS",
     "GAIN_NAMES",
     "MANUAL_GAINS",
+    "MAX_PLANNED_EVALUATIONS",
+    "MAX_POPULATION",
     "Box",
     "Optimizer",
     "make_box",

@@ -27,6 +27,12 @@ import numpy as np
 from services.optimizers._base import Optimizer, _check_number, robust_standardize
 from services.optimizers._codec import decode_array, encode_array
 
+RL_CAPS: dict[str, int] = {
+    "hidden": 1024, "layers": 8, "batch_size": 4096, "buffer_size": 1_000_000, "start_steps": 1_000_000,
+    "updates_per_sample": 100,
+}
+"""Caps of the size settings: networks of at most 8 x 1024 units, bounded replay and update work."""
+
 COMMON_RL_DEFAULTS: dict[str, Any] = {
     "hidden": 64, "layers": 2, "batch_size": 128, "start_steps": 30, "updates_per_sample": 1,
     "buffer_size": 100_000, "actor_lr": 1e-3, "critic_lr": 1e-3,
@@ -41,13 +47,13 @@ class ActorCriticOptimizer(Optimizer):
     @classmethod
     def check_settings(cls, s: dict[str, Any]) -> None:
         for key in ("hidden", "layers", "batch_size", "buffer_size"):
-            _check_number(key, s[key], lo=1, integer=True)
+            _check_number(key, s[key], lo=1, hi=RL_CAPS[key], integer=True)
             s[key] = int(s[key])
         for key in ("start_steps", "updates_per_sample"):
-            _check_number(key, s[key], lo=0, integer=True)
+            _check_number(key, s[key], lo=0, hi=RL_CAPS[key], integer=True)
             s[key] = int(s[key])
         for key in ("actor_lr", "critic_lr"):
-            _check_number(key, s[key], lo=0.0, lo_open=True)
+            _check_number(key, s[key], lo=0.0, hi=1.0, lo_open=True)
 
     def _make_learner(self, seed: int) -> Any:
         from services.optimizers import _rl

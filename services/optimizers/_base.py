@@ -31,6 +31,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from hushtune.errors import FieldError
 from services.optimizers._codec import (
     decode_array,
     decode_float,
@@ -45,21 +46,42 @@ STATE_FORMAT = 1
 #: Settings every algorithm accepts (used by budget-aware schedules such as GWO's ``a``).
 COMMON_SETTINGS: dict[str, Any] = {"planned_evaluations": None}
 
+# Documented caps of the size settings: each bounds what the optimizer allocates (its state is
+# written to the database after every ask and tell) or how long one ask may take.
+MAX_POPULATION = 1024
+"""Largest population of GA, PSO, GWO and CMA-ES (the scheduler's ``MAX_BATCH_SIZE``)."""
+MAX_PLANNED_EVALUATIONS = 1_000_000
+"""Largest ``planned_evaluations`` (the study budget's own cap, ``MAX_EVALUATIONS``)."""
+
+
+def _shown(value: Any) -> str:
+    """``repr(value)``, shortened so that a huge input makes a short message."""
+    if isinstance(value, int) and abs(value) >= 10**30:
+        return f"an integer of {value.bit_length()} bits"
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
 
 def _check_number(name: str, value: Any, lo: float | None = None, hi: float | None = None,
                   integer: bool = False, lo_open: bool = False) -> None:
-    """Raise ValueError naming ``settings.<name>`` unless value is a number in range."""
+    """Raise :class:`FieldError` naming ``settings.<name>`` unless value is a number in range.
+
+    ``FieldError`` is a ``ValueError``, so callers that guard against bad values keep working.
+    Python ints are compared exactly (an int past the float range is refused, not overflowed).
+    """
     field = f"settings.{name}"
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{field} must be a number, got {value!r}")
-    if integer and float(value) != int(value):
-        raise ValueError(f"{field} must be an integer, got {value!r}")
-    if not math.isfinite(float(value)):
-        raise ValueError(f"{field} must be finite, got {value!r}")
+        raise FieldError(field, f"must be a number, got {_shown(value)}")
+    if isinstance(value, (int, np.integer)):
+        value = int(value)
+    elif not math.isfinite(float(value)):
+        raise FieldError(field, f"must be finite, got {_shown(value)}")
+    elif integer and float(value) != int(value):
+        raise FieldError(field, f"must be an integer, got {_shown(value)}")
     if lo is not None and (value <= lo if lo_open else value < lo):
-        raise ValueError(f"{field} must be {'>' if lo_open else '>='} {lo}, got {value!r}")
+        raise FieldError(field, f"must be {'>' if lo_open else '>='} {lo}, got {_shown(value)}")
     if hi is not None and value > hi:
-        raise ValueError(f"{field} must be <= {hi}, got {value!r}")
+        raise FieldError(field, f"must be <= {hi}, got {_shown(value)}")
 
 
 class Optimizer(ABC):
@@ -107,18 +129,19 @@ class Optimizer(ABC):
             name = cls.ALIASES.get(key, key)
             if name not in out:
                 allowed = sorted(set(out) | set(cls.ALIASES))
-                raise ValueError(f"settings.{key} is not a setting of {cls.algorithm!r}; allowed: {allowed}")
+                raise FieldError(f"settings.{key}",
+                                 f"is not a setting of {cls.algorithm!r}; allowed: {allowed}")
             out[name] = value.item() if isinstance(value, np.generic) else value
         pe = out["planned_evaluations"]
         if pe is not None:
-            _check_number("planned_evaluations", pe, lo=1, integer=True)
+            _check_number("planned_evaluations", pe, lo=1, hi=MAX_PLANNED_EVALUATIONS, integer=True)
             out["planned_evaluations"] = int(pe)
         cls.check_settings(out)
         return out
 
     @classmethod
     def check_settings(cls, s: dict[str, Any]) -> None:
-        """Validate algorithm settings (override); raise ValueError naming ``settings.<key>``."""
+        """Validate algorithm settings (override); raise FieldError naming ``settings.<key>``."""
         del s  # nothing to check beyond the common settings
 
     def _reset_bookkeeping(self) -> None:

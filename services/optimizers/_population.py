@@ -15,7 +15,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from services.optimizers._base import Optimizer, _check_number
+from services.optimizers._base import MAX_POPULATION, Optimizer, _check_number
 from services.optimizers._codec import decode_array, encode_array
 
 
@@ -26,7 +26,7 @@ class PopulationOptimizer(Optimizer):
 
     @classmethod
     def check_settings(cls, s: dict[str, Any]) -> None:
-        _check_number("population", s["population"], lo=2, integer=True)
+        _check_number("population", s["population"], lo=2, hi=MAX_POPULATION, integer=True)
         s["population"] = int(s["population"])
 
     def _init(self) -> None:

@@ -35,10 +35,17 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from services.optimizers._base import Optimizer, _check_number, robust_standardize
+from services.optimizers._base import MAX_POPULATION, Optimizer, _check_number, robust_standardize
 from services.optimizers._codec import decode_array, decode_float, encode_array, encode_float
 from services.optimizers._gp import CandidatePosterior, fit_gp, log_ei
 
+# Caps of the size settings: one ask scores n_candidates points against a GP of max_train points
+# (memory n_candidates x max_train floats; the fit is cubic in max_train).
+MAX_TRAIN = 1024
+MAX_CANDIDATES = 10_000
+MAX_TOLERANCE = 1000
+MAX_FIT_ITERATIONS = 1000
+MAX_LENGTH = 100.0
 
 def latin_hypercube(n: int, d: int, rng: np.random.Generator) -> np.ndarray:
     """``n`` points float[n, d] of a random Latin hypercube in the unit box."""
@@ -59,16 +66,16 @@ class BayesianOptimization(Optimizer):
     @classmethod
     def check_settings(cls, s: dict[str, Any]) -> None:
         if s["n_initial"] is not None:
-            _check_number("n_initial", s["n_initial"], lo=2, integer=True)
-        _check_number("max_train", s["max_train"], lo=4, integer=True)
-        _check_number("n_candidates", s["n_candidates"], lo=1, integer=True)
+            _check_number("n_initial", s["n_initial"], lo=2, hi=MAX_POPULATION, integer=True)
+        _check_number("max_train", s["max_train"], lo=4, hi=MAX_TRAIN, integer=True)
+        _check_number("n_candidates", s["n_candidates"], lo=1, hi=MAX_CANDIDATES, integer=True)
         _check_number("length_min", s["length_min"], lo=0.0, lo_open=True)
-        _check_number("length_max", s["length_max"], lo=s["length_min"], lo_open=True)
+        _check_number("length_max", s["length_max"], lo=s["length_min"], hi=MAX_LENGTH, lo_open=True)
         _check_number("length_init", s["length_init"], lo=s["length_min"], hi=s["length_max"])
-        _check_number("success_tolerance", s["success_tolerance"], lo=1, integer=True)
+        _check_number("success_tolerance", s["success_tolerance"], lo=1, hi=MAX_TOLERANCE, integer=True)
         if s["failure_tolerance"] is not None:
-            _check_number("failure_tolerance", s["failure_tolerance"], lo=1, integer=True)
-        _check_number("fit_iterations", s["fit_iterations"], lo=1, integer=True)
+            _check_number("failure_tolerance", s["failure_tolerance"], lo=1, hi=MAX_TOLERANCE, integer=True)
+        _check_number("fit_iterations", s["fit_iterations"], lo=1, hi=MAX_FIT_ITERATIONS, integer=True)
 
     # --- state ----------------------------------------------------------------------------------
     def _init(self) -> None:

@@ -29,7 +29,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from services.optimizers._base import Optimizer, _check_number, finite_costs
+from hushtune.errors import FieldError
+from services.optimizers._base import MAX_POPULATION, Optimizer, _check_number, finite_costs
 from services.optimizers._codec import decode_array, decode_value, encode_array, encode_value
 
 _WARM_TAG = -1
@@ -46,12 +47,12 @@ class CmaEs(Optimizer):
 
     @classmethod
     def check_settings(cls, s: dict[str, Any]) -> None:
-        _check_number("population", s["population"], lo=2, integer=True)
+        _check_number("population", s["population"], lo=2, hi=MAX_POPULATION, integer=True)
         s["population"] = int(s["population"])
         if s["sigma0"] is not None:
             _check_number("sigma0", s["sigma0"], lo=0.0, hi=1.0, lo_open=True)
         if not isinstance(s["lr_adapt"], bool):
-            raise ValueError(f"settings.lr_adapt must be a bool, got {s['lr_adapt']!r}")
+            raise FieldError("settings.lr_adapt", f"must be a bool, got {s['lr_adapt']!r}")
 
     def _init(self) -> None:
         import cmaes

@@ -26,7 +26,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from services.optimizers._base import _check_number
+from hushtune.errors import FieldError
+from services.optimizers._base import MAX_POPULATION, _check_number
 from services.optimizers._codec import decode_array, encode_array
 from services.optimizers._population import PopulationOptimizer
 from services.optimizers._swarm import crossover, mutate, select_parents
@@ -54,11 +55,11 @@ class GeneticAlgorithm(PopulationOptimizer):
         for key in ("crossover_rate", "mutation_rate"):
             _check_number(key, s[key], lo=0.0, hi=1.0)
         _check_number("elitism", s["elitism"], lo=0.0, hi=0.5)
-        _check_number("mutation_scale", s["mutation_scale"], lo=0.0, lo_open=True)
-        _check_number("tournament_size", s["tournament_size"], lo=1, integer=True)
+        _check_number("mutation_scale", s["mutation_scale"], lo=0.0, hi=10.0, lo_open=True)
+        _check_number("tournament_size", s["tournament_size"], lo=1, hi=MAX_POPULATION, integer=True)
         for key, options in _CHOICES.items():
             if s[key] not in options:
-                raise ValueError(f"settings.{key} must be one of {list(options)}, got {s[key]!r}")
+                raise FieldError(f"settings.{key}", f"must be one of {list(options)}, got {s[key]!r}")
 
     @property
     def n_elite(self) -> int:

@@ -27,12 +27,17 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from services.optimizers._base import _check_number
+from hushtune.errors import FieldError
+from services.optimizers._base import MAX_PLANNED_EVALUATIONS, _check_number
 from services.optimizers._codec import decode_array, encode_array, encode_float
 from services.optimizers._population import PopulationOptimizer
 from services.optimizers._swarm import gwo_a, gwo_step
 
 DEFAULT_PLANNED_EVALUATIONS = 6000
+MAX_WALL_TIME_S = 30 * 86_400.0
+"""Longest ``wall_time_s`` (the study budget's ``MAX_ACTIVE_SECONDS``)."""
+MAX_RATE = 1e4
+"""Largest ``evaluations_per_second`` (their product stays within ``MAX_PLANNED_EVALUATIONS`` x 300)."""
 
 
 class GreyWolf(PopulationOptimizer):
@@ -46,10 +51,11 @@ class GreyWolf(PopulationOptimizer):
     def check_settings(cls, s: dict[str, Any]) -> None:
         super().check_settings(s)
         if (s["wall_time_s"] is None) != (s["evaluations_per_second"] is None):
-            raise ValueError("settings.wall_time_s and settings.evaluations_per_second go together")
+            raise FieldError("settings.wall_time_s", "goes together with settings.evaluations_per_second")
         if s["wall_time_s"] is not None:
-            _check_number("wall_time_s", s["wall_time_s"], lo=0.0, lo_open=True)
-            _check_number("evaluations_per_second", s["evaluations_per_second"], lo=0.0, lo_open=True)
+            _check_number("wall_time_s", s["wall_time_s"], lo=0.0, hi=MAX_WALL_TIME_S, lo_open=True)
+            _check_number("evaluations_per_second", s["evaluations_per_second"], lo=0.0, hi=MAX_RATE,
+                          lo_open=True)
 
     def _planned_from_settings(self) -> int:
         s = self.settings
@@ -66,7 +72,8 @@ class GreyWolf(PopulationOptimizer):
 
     def replan(self, planned_evaluations: int) -> None:
         """Change the evaluation plan (e.g. after measuring the evaluation rate)."""
-        _check_number("planned_evaluations", planned_evaluations, lo=1, integer=True)
+        _check_number("planned_evaluations", planned_evaluations, lo=1, hi=MAX_PLANNED_EVALUATIONS,
+                      integer=True)
         self.plan = int(planned_evaluations)
 
     @property

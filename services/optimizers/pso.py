@@ -31,8 +31,8 @@ class ParticleSwarm(PopulationOptimizer):
     def check_settings(cls, s: dict[str, Any]) -> None:
         super().check_settings(s)
         _check_number("inertia", s["inertia"], lo=0.0, hi=1.0)
-        _check_number("c1", s["c1"], lo=0.0)
-        _check_number("c2", s["c2"], lo=0.0)
+        _check_number("c1", s["c1"], lo=0.0, hi=10.0)
+        _check_number("c2", s["c2"], lo=0.0, hi=10.0)
         _check_number("v_max", s["v_max"], lo=0.0, hi=1.0, lo_open=True)
 
     def _init_population(self) -> None:

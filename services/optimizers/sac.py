@@ -25,7 +25,7 @@ class SoftActorCritic(ActorCriticOptimizer):
     @classmethod
     def check_settings(cls, s: dict[str, Any]) -> None:
         super().check_settings(s)
-        _check_number("alpha_lr", s["alpha_lr"], lo=0.0, lo_open=True)
-        _check_number("init_alpha", s["init_alpha"], lo=0.0, lo_open=True)
+        _check_number("alpha_lr", s["alpha_lr"], lo=0.0, hi=1.0, lo_open=True)
+        _check_number("init_alpha", s["init_alpha"], lo=0.0, hi=1e3, lo_open=True)
         if s["target_entropy"] is not None:
-            _check_number("target_entropy", s["target_entropy"])
+            _check_number("target_entropy", s["target_entropy"], lo=-1e3, hi=1e3)

@@ -28,6 +28,6 @@ class TwinDelayedDDPG(ActorCriticOptimizer):
     def check_settings(cls, s: dict[str, Any]) -> None:
         super().check_settings(s)
         for key in ("exploration_noise", "target_noise", "noise_clip"):
-            _check_number(key, s[key], lo=0.0)
-        _check_number("policy_delay", s["policy_delay"], lo=1, integer=True)
+            _check_number(key, s[key], lo=0.0, hi=1.0)
+        _check_number("policy_delay", s["policy_delay"], lo=1, hi=100, integer=True)
         s["policy_delay"] = int(s["policy_delay"])

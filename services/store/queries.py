@@ -17,6 +17,7 @@ from typing import Any, Literal
 from sqlalchemy import ColumnElement, func, literal_column, select, text
 from sqlalchemy.orm import Session
 
+from hushtune.limits import INT32_MAX
 from hushtune.names import (
     EvaluationStatus,
     StudyStatus,
@@ -381,8 +382,8 @@ def mission_named(session: Session, name: str) -> Mission | None:
 
 
 def find_mission(session: Session, ref: str) -> Mission | None:
-    """A mission by id (a string of digits) or by name."""
-    if ref.isdigit() and len(ref) < 12:
+    """A mission by id (a string of ASCII digits within the id column's range) or by name."""
+    if ref.isascii() and ref.isdigit() and int(ref) <= INT32_MAX:
         return session.get(Mission, int(ref))
     return mission_named(session, ref)
 

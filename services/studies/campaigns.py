@@ -18,7 +18,7 @@ from hushtune.errors import FieldError, NotFoundError
 from services.store import queries
 from services.store.models import Campaign
 from services.studies import service as studies
-from services.studies.spec import Budget, StudySpec
+from services.studies.spec import MAX_NAME_LENGTH, Budget, StudySpec, parse_spec
 
 PAPER_CASES: dict[int, dict[str, Any]] = {
     1: {"search_box": "wide", "warm_start": None, "turbulence": False, "budget": {"max_evaluations": 6000}},
@@ -56,22 +56,35 @@ def expand(
 
     ``budget`` replaces each paper case's own budget (6000 evaluations, or 14 h) so that a
     campaign can be small.
+
+    Raises:
+        FieldError: naming ``name`` when a derived study name (``<name>-case<n>-<algorithm>``) would
+            be longer than a study name may be, or the campaign's own field a case spec refuses.
     """
     if studies_given:
         return [(f"study-{i + 1}", spec) for i, spec in enumerate(studies_given)]
+    longest = max((len(f"-case{case}-{algo}") for case in cases for algo in algorithms), default=0)
+    if len(name) + longest > MAX_NAME_LENGTH:
+        raise FieldError(
+            "name",
+            f"is {len(name)} characters, but the study names derived from it (<name>-case<n>-<algorithm>) "
+            f"must fit in {MAX_NAME_LENGTH}: use at most {MAX_NAME_LENGTH - longest} here",
+        )
     out = []
     for case in cases:
         c = PAPER_CASES[case]
         for algo in algorithms:
-            spec = StudySpec(
-                name=f"{name}-case{case}-{algo}",
-                algorithm=algo,
-                search_box=c["search_box"],
-                warm_start=c["warm_start"],
-                mission=mission,
-                turbulence={"enabled": c["turbulence"]},
-                budget=budget if budget is not None else c["budget"],
-                seed=seed,
+            spec = parse_spec(
+                {
+                    "name": f"{name}-case{case}-{algo}",
+                    "algorithm": algo,
+                    "search_box": c["search_box"],
+                    "warm_start": c["warm_start"],
+                    "mission": mission,
+                    "turbulence": {"enabled": c["turbulence"]},
+                    "budget": budget if budget is not None else c["budget"],
+                    "seed": seed,
+                }
             )
             out.append((str(case), spec))
     return out

@@ -21,6 +21,9 @@ from hushtune.errors import FieldError
 from services.store import queries
 from services.studies.spec import StudySpec
 
+_SET_ELSEWHERE = ("enabled", "seed_mode", "fixed_seed")
+"""Turbulence fields a spec sets with ``turbulence.enabled`` and ``turbulence.seeding``."""
+
 
 def sim_mission(waypoints: Sequence[Any], *, name: str, field: str) -> Any:
     """A ``sim.missions.Mission`` from waypoint dicts, with the simulator's own checks.
@@ -67,15 +70,19 @@ def build_scenario(spec: StudySpec, session: Session | None = None) -> dict[str,
     else:
         mission = sim_mission([w.model_dump() for w in spec.mission], name="custom", field="mission")
     turb_kwargs: dict[str, Any] = dict(spec.turbulence.settings)
-    for forbidden in ("enabled", "seed_mode", "fixed_seed"):
-        if forbidden in turb_kwargs:
+    settable = [f.name for f in dataclasses.fields(TurbulenceSettings) if f.name not in _SET_ELSEWHERE]
+    for key in turb_kwargs:
+        if key in _SET_ELSEWHERE:
             raise FieldError(
-                f"turbulence.settings.{forbidden}", "set it through turbulence.enabled and turbulence.seeding"
+                f"turbulence.settings.{key}", "set it through turbulence.enabled and turbulence.seeding"
             )
+        if key not in settable:
+            known = ", ".join(settable)
+            raise FieldError(f"turbulence.settings.{key}", f"unknown setting; use one of {known}")
     try:
         turbulence = TurbulenceSettings(enabled=spec.turbulence.enabled, **turb_kwargs)
-    except (TypeError, ValueError) as exc:
-        raise FieldError("turbulence.settings", str(exc)) from None
+    except FieldError as exc:  # the physical ranges (sim.params), named by the setting
+        raise exc.within("turbulence.settings") from None
     weights = CostWeights()
     if spec.cost_weights:
         weights = dataclasses.replace(weights, **spec.cost_weights)

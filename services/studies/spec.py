@@ -21,6 +21,15 @@ Fields:
   (active wall time summed across restarts) and ``target_cost``.
 - ``seed``, ``batch_size`` (candidates asked per generation; default: the
   algorithm's population, else 8).
+
+Every value is checked here, before anything is written, against what the study needs and what
+the database can store (``hushtune.limits``): ids fit their ``INTEGER`` columns, strings carry no
+NUL, lone surrogate or (in names) other control character, and each size has a documented cap:
+``MAX_BATCH_SIZE`` candidates per generation, a population of at most
+``services.optimizers.MAX_POPULATION`` (1024) and never more than ``budget.max_evaluations``,
+``MAX_WAYPOINTS`` waypoints, ``MAX_SETTINGS_ITEMS`` settings. :func:`parse_spec` raises one
+:class:`FieldError` naming the request's own field (``settings.population``,
+``turbulence.settings.min_altitude_ft``, ``cost_weights.noise``).
 """
 
 from __future__ import annotations
@@ -28,9 +37,10 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from hushtune.errors import FieldError
+from hushtune.limits import INT32_MAX, SEED_MAX, printable, text_problem
 from hushtune.names import (
     ALGORITHMS,
     MAX_ALTITUDE_M,
@@ -51,7 +61,72 @@ DEFAULT_POPULATION = 30
 DEFAULT_BATCH = 8
 NAMED_WARM_STARTS = ("manual", "manual-damped", "companion-gwo", "ziegler-nichols")
 
-_Name = Annotated[str, Field(min_length=1, max_length=200)]
+MAX_NAME_LENGTH = 200
+"""Longest study, campaign or controller name (the ``String(200)`` columns)."""
+MAX_MISSION_NAME_LENGTH = 100
+"""Longest mission name (``missions.name`` and ``controller_evaluations.mission`` are ``String(100)``)."""
+MAX_DESCRIPTION_LENGTH = 2000
+MAX_KEY_LENGTH = 64
+"""Longest key of ``settings``, ``turbulence.settings`` or ``cost_weights``."""
+MAX_SETTING_TEXT = 200
+MAX_COST_WEIGHT = 1e9
+
+
+def _name_text(value: str) -> str:
+    problem = text_problem(value)
+    if problem:
+        raise ValueError(problem)
+    return value
+
+
+def _free_text(value: str) -> str:
+    problem = text_problem(value, free_text=True)
+    if problem:
+        raise ValueError(problem)
+    return value
+
+
+Name = Annotated[str, Field(min_length=1, max_length=MAX_NAME_LENGTH), AfterValidator(_name_text)]
+"""A name: 1 to 200 characters, no control character (``hushtune.limits``)."""
+MissionName = Annotated[
+    str, Field(min_length=1, max_length=MAX_MISSION_NAME_LENGTH), AfterValidator(_name_text)
+]
+"""A mission's name or id: 1 to 100 characters, no control character."""
+Description = Annotated[str, Field(max_length=MAX_DESCRIPTION_LENGTH), AfterValidator(_free_text)]
+"""Free text: up to 2000 characters; tab and newlines but no other control character."""
+Key = Annotated[str, Field(min_length=1, max_length=MAX_KEY_LENGTH), AfterValidator(_name_text)]
+"""A key of a settings or weights object."""
+DbId = Annotated[int, Field(ge=1, le=INT32_MAX)]
+"""The id of a stored row (an ``INTEGER`` column)."""
+_Name = Name
+
+
+def _setting_value(value: Any) -> Any:
+    if not isinstance(value, str | int | float | bool | None):
+        raise ValueError("must be a number, string, boolean or null")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ValueError("must be finite")
+    if isinstance(value, str):
+        if len(value) > MAX_SETTING_TEXT:
+            raise ValueError(f"is longer than {MAX_SETTING_TEXT} characters")
+        _name_text(value)
+    return value
+
+
+def _term(value: str) -> str:
+    if value not in TERM_NAMES:
+        raise ValueError(f"unknown cost term {value!r}; terms are {', '.join(TERM_NAMES)}")
+    return value
+
+
+def _weight(value: float) -> float:
+    return _finite(value, "a cost weight", 0.0, MAX_COST_WEIGHT)
+
+
+SettingValue = Annotated[Any, AfterValidator(_setting_value)]
+"""An optimizer setting: a finite number, a short string, a boolean or null."""
+CostWeights = dict[Annotated[str, AfterValidator(_term)], Annotated[float, AfterValidator(_weight)]]
+"""Overrides of ``sim.params.CostWeights``: known terms, each weight finite in [0, 1e9]."""
 
 
 class _Strict(BaseModel):
@@ -90,7 +165,14 @@ class SearchBox(_Strict):
 class ControllerRef(_Strict):
     """Warm start from a stored controller, by id or name."""
 
-    controller: int | _Name
+    controller: int | Name
+
+    @field_validator("controller")
+    @classmethod
+    def _id_range(cls, value: int | str) -> int | str:
+        if isinstance(value, int) and not 1 <= value <= INT32_MAX:
+            raise ValueError(f"a controller id is in [1, {INT32_MAX}]")
+        return value
 
 
 class WaypointSpec(_Strict):
@@ -123,7 +205,7 @@ class TurbulenceSpec(_Strict):
     # NOTE: the values of ``hushtune.names.Seeding``, spelled as a literal so the OpenAPI schema
     # of StudySpec stays as published (an enum would become a separate component).
     seeding: Literal["common", "per_trial"] = "common"
-    settings: dict[str, float | int | bool] = Field(default_factory=dict, max_length=MAX_SETTINGS_ITEMS)
+    settings: dict[Key, float | int | bool] = Field(default_factory=dict, max_length=MAX_SETTINGS_ITEMS)
 
 
 class Budget(_Strict):
@@ -147,37 +229,25 @@ class Budget(_Strict):
 class StudySpec(_Strict):
     """A study as submitted (see the module docstring for every field)."""
 
-    name: _Name
+    name: Name
     algorithm: str
-    settings: dict[str, Any] = Field(default_factory=dict, max_length=MAX_SETTINGS_ITEMS)
+    settings: dict[Key, SettingValue] = Field(default_factory=dict, max_length=MAX_SETTINGS_ITEMS)
     search_box: Literal["bounded", "wide"] | SearchBox = "bounded"
     warm_start: str | ControllerRef | list[float] | None = "manual"
-    mission: _Name | list[WaypointSpec] = "training_composite"
+    mission: MissionName | list[WaypointSpec] = "training_composite"
     turbulence: TurbulenceSpec = Field(default_factory=TurbulenceSpec)
-    cost_weights: dict[str, float] | None = None
+    cost_weights: CostWeights | None = None
     budget: Budget
-    seed: int = Field(0, ge=0, le=2**32 - 1)
+    seed: int = Field(0, ge=0, le=SEED_MAX)
     batch_size: int | None = Field(None, ge=1, le=MAX_BATCH_SIZE)
     failure_penalty: float = Field(1e6, gt=0, le=1e12)
-    campaign_id: int | None = None
+    campaign_id: DbId | None = None
 
     @field_validator("algorithm")
     @classmethod
     def _known_algorithm(cls, value: str) -> str:
         if value not in ALGORITHMS:
             raise ValueError(f"unknown algorithm {value!r}; choose one of {', '.join(ALGORITHMS)}")
-        return value
-
-    @field_validator("settings")
-    @classmethod
-    def _json_settings(cls, value: dict[str, Any]) -> dict[str, Any]:
-        for key, v in value.items():
-            if not isinstance(v, str | int | float | bool | None):
-                raise ValueError(f"settings.{key} must be a number, string, boolean or null")
-            if isinstance(v, float) and not math.isfinite(v):
-                raise ValueError(f"settings.{key} must be finite")
-            if isinstance(v, str) and len(v) > 200:
-                raise ValueError(f"settings.{key} is longer than 200 characters")
         return value
 
     @field_validator("warm_start")
@@ -200,17 +270,6 @@ class StudySpec(_Strict):
     def _check_mission(cls, value: Any) -> Any:
         if isinstance(value, list) and not 1 <= len(value) <= MAX_WAYPOINTS:
             raise ValueError(f"a mission needs 1 to {MAX_WAYPOINTS} waypoints, got {len(value)}")
-        return value
-
-    @field_validator("cost_weights")
-    @classmethod
-    def _check_weights(cls, value: dict[str, float] | None) -> dict[str, float] | None:
-        if value is None:
-            return None
-        for key, w in value.items():
-            if key not in TERM_NAMES:
-                raise ValueError(f"unknown cost term {key!r}; terms are {', '.join(TERM_NAMES)}")
-            _finite(w, f"cost_weights.{key}", 0.0, 1e9)
         return value
 
     @property
@@ -242,6 +301,16 @@ class StudySpec(_Strict):
 
 
 _UNION_MODELS = {"ControllerRef", "SearchBox", "WaypointSpec"}
+# Tags pydantic adds to a path for the member of a union that failed (``warm_start.ControllerRef.
+# controller.int``); a path names the field itself.
+_UNION_TAGS = frozenset({"str", "int", "float", "bool", "none", "list", "dict"})
+
+
+def _path_part(part: Any) -> bool:
+    text = str(part)
+    return not ("[" in text or "(" in text or text in _UNION_MODELS or text in _UNION_TAGS)
+
+
 _TYPE_HINTS = {
     "mission": "must be a mission name or a list of waypoints {x, y, z, cruise_speed_m_s}",
     "warm_start": f'must be a name, {{"controller": id}}, {N_GAINS} numbers or null',
@@ -267,14 +336,15 @@ def _field_errors(errors: list[Any]) -> list[FieldError]:
         specific[head] = specific.get(head, 0) + (not _generic(err, head))
     out: list[FieldError] = []
     seen: set[tuple[str, str]] = set()
-    for err in errors:
+    # A validator's reason first: it says more than a union member that merely did not match.
+    for err in sorted(errors, key=lambda e: e["type"] != "value_error"):
         head = str(err["loc"][0]) if err["loc"] else ""
         if _generic(err, head):
             if specific[head]:
                 continue
             field, reason = head, _TYPE_HINTS.get(head, "has the wrong type")
         else:
-            field = ".".join(str(p) for p in err["loc"] if "[" not in str(p) and str(p) not in _UNION_MODELS)
+            field = ".".join(printable(str(p)) for p in err["loc"] if _path_part(p))
             reason = err["msg"].removeprefix("Value error, ")
         if (field, reason) not in seen:
             seen.add((field, reason))
@@ -282,8 +352,32 @@ def _field_errors(errors: list[Any]) -> list[FieldError]:
     return out
 
 
+def check_settings(spec: StudySpec) -> None:
+    """The algorithm's own check of ``settings`` and the population against the budget.
+
+    Raises:
+        FieldError: naming ``settings.<key>`` as the user spelled it (``settings.swarm``).
+    """
+    from services.optimizers import optimizer_class
+
+    cls = optimizer_class(spec.algorithm)
+    resolved = cls.resolve_settings(spec.optimizer_spec()["settings"])
+    budget = spec.budget.max_evaluations
+    for key in spec.settings:
+        is_population = cls.ALIASES.get(key, key) == "population"
+        if is_population and budget is not None and resolved["population"] > budget:
+            raise FieldError(
+                f"settings.{key}",
+                f"a population of {resolved['population']} exceeds budget.max_evaluations ({budget}): "
+                "its first generation could never be evaluated",
+            )
+
+
 def parse_spec(data: Any) -> StudySpec:
-    """Validate ``data`` as a `StudySpec`.
+    """Validate ``data`` as a `StudySpec`, its settings included (:func:`check_settings`).
+
+    A `StudySpec` already built (by FastAPI from a request body) has its settings checked too,
+    so every way in (CLI, REST, spec files, campaigns) passes the same checks.
 
     Raises:
         FieldError: for the first invalid field (e.g. ``budget.max_evaluations``); its reason
@@ -292,9 +386,10 @@ def parse_spec(data: Any) -> StudySpec:
     from pydantic import ValidationError
 
     if isinstance(data, StudySpec):
+        check_settings(data)
         return data
     try:
-        return StudySpec.model_validate(data)
+        spec = StudySpec.model_validate(data)
     except ValidationError as exc:
         found = _field_errors(list(exc.errors()))
         if not found:
@@ -302,3 +397,5 @@ def parse_spec(data: Any) -> StudySpec:
         first, rest = found[0], found[1:]
         reason = "; ".join([first.reason, *(str(e) for e in rest)])
         raise FieldError(first.field, reason) from None
+    check_settings(spec)
+    return spec

@@ -76,7 +76,7 @@ def test_resolution_errors_carry_the_request_field_path() -> None:
     assert info.value.field == "mission" and "atlantis" in info.value.reason
     with pytest.raises(FieldError) as info:
         build_scenario(parse_spec({**MINIMAL, "turbulence": {"enabled": True, "settings": {"gusts": 3}}}))
-    assert info.value.field == "turbulence.settings"
+    assert info.value.field == "turbulence.settings.gusts" and "w20_knots" in info.value.reason
     with pytest.raises(FieldError) as info:
         build_scenario(parse_spec({**MINIMAL, "turbulence": {"settings": {"enabled": True}}}))
     assert info.value.field == "turbulence.settings.enabled"
@@ -119,3 +119,79 @@ def test_settings_read_the_environment_and_check_limits(monkeypatch: pytest.Monk
         Settings(batch_deadline_s=7200)
     with pytest.raises(ValueError, match="database_url"):
         Settings(database_url="mysql://x")
+
+
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        ({"campaign_id": 2**63}, "campaign_id"),
+        ({"campaign_id": 12_345_678_901}, "campaign_id"),
+        ({"warm_start": {"controller": 2**31}}, "warm_start.controller"),
+        ({"warm_start": {"controller": "a\x00b"}}, "warm_start.controller"),
+        ({"name": "demo\x00"}, "name"),
+        ({"name": "line\nbreak"}, "name"),
+        ({"name": "x\ud800"}, "name"),
+        ({"mission": "m" * 101}, "mission"),
+        ({"settings": {"population": 10**9}}, "settings.population"),
+        ({"settings": {"population": 2**64}}, "settings.population"),
+        ({"settings": {"swarm": 40}}, "settings.swarm"),  # more than the 30 evaluations of the budget
+        ({"settings": {"population": "many"}}, "settings.population"),
+        ({"settings": {"nope": 1}}, "settings.nope"),
+        ({"settings": {"mode": "\x1b[31m"}}, "settings.mode"),
+        ({"algorithm": "bo", "settings": {"n_candidates": 10**9}}, "settings.n_candidates"),
+        ({"algorithm": "sac", "settings": {"hidden": 10**6}}, "settings.hidden"),
+        ({"algorithm": "gwo", "settings": {"wall_time_s": 1e300, "evaluations_per_second": 1e300}},
+         "settings.wall_time_s"),
+        ({"cost_weights": {"noise": -1.0}}, "cost_weights.noise"),
+        ({"cost_weights": {"noise": float("nan")}}, "cost_weights.noise"),
+        ({"cost_weights": {"loudness": 1.0}}, "cost_weights.loudness"),
+    ],
+)
+def test_ranges_of_the_database_and_the_caps_are_checked_before_any_write(change: dict, field: str) -> None:
+    """Each value past a column's range, a string no database stores, or a size past its cap."""
+    with pytest.raises(FieldError) as info:
+        parse_spec({**MINIMAL, **change})
+    assert info.value.field == field, info.value
+    assert "\n" not in str(info.value) and len(str(info.value)) < 400
+
+
+def test_the_caps_themselves_are_accepted() -> None:
+    from services.optimizers import MAX_POPULATION
+
+    big = {**MINIMAL, "budget": {"max_evaluations": MAX_POPULATION}}
+    capped = parse_spec({**big, "settings": {"population": MAX_POPULATION}})
+    assert capped.effective_batch_size == MAX_POPULATION
+    assert parse_spec({**MINIMAL, "settings": {"population": 30}}).effective_batch_size == 30
+    assert parse_spec({**MINIMAL, "name": "ünïcode names äre fine ✓"}).name.endswith("✓")
+    assert parse_spec({**MINIMAL, "warm_start": {"controller": 2**31 - 1}})
+
+
+@pytest.mark.parametrize(
+    ("settings", "field"),
+    [
+        # A floor of 0 ft makes L = h = 0, and the compiled kernel divides by it.
+        ({"min_altitude_ft": 0.0}, "turbulence.settings.min_altitude_ft"),
+        ({"min_altitude_ft": -5.0}, "turbulence.settings.min_altitude_ft"),
+        ({"w20_knots": 1e9}, "turbulence.settings.w20_knots"),
+        ({"w20_knots": True}, "turbulence.settings.w20_knots"),
+        ({"min_airspeed_m_s": -1.0}, "turbulence.settings.min_airspeed_m_s"),
+        ({"paper_thrust_augmentation": 3}, "turbulence.settings.paper_thrust_augmentation"),
+        ({"gusts": 3}, "turbulence.settings.gusts"),
+        ({"seed_mode": 1}, "turbulence.settings.seed_mode"),
+    ],
+)
+def test_turbulence_outside_its_physical_range_is_refused_at_resolve(settings: dict, field: str) -> None:
+    from services.studies.resolve import build_scenario
+
+    spec = parse_spec({**MINIMAL, "turbulence": {"enabled": True, "settings": settings}})
+    with pytest.raises(FieldError) as info:
+        build_scenario(spec)
+    assert info.value.field == field, info.value
+
+
+def test_turbulence_range_edges_resolve() -> None:
+    from services.studies.resolve import build_scenario
+
+    edges = {"min_altitude_ft": 1.0, "w20_knots": 100.0, "min_airspeed_m_s": 0.0}
+    scenario = build_scenario(parse_spec({**MINIMAL, "turbulence": {"enabled": True, "settings": edges}}))
+    assert scenario["turbulence"]["min_altitude_ft"] == 1.0 and scenario["turbulence"]["w20_knots"] == 100.0

@@ -92,7 +92,9 @@ def test_create_and_delete_controller(client: TestClient, keys: Keys) -> None:
 )
 def test_bad_gains_are_422(client: TestClient, keys: Keys, gains: dict) -> None:
     r = client.post(f"{API}/controllers", json={"name": "bad", "gains": gains}, headers=keys.owner)
-    assert r.status_code == 422 and r.json()["error"]["fields"][0]["field"] == "gains"
+    field = r.json()["error"]["fields"][0]["field"]
+    # A bad value is named by its own gain (`gains.kp_pos`); a missing or unknown one by `gains`.
+    assert r.status_code == 422 and field == ("gains.kp_pos" if gains.get("kp_pos") == -1.0 else "gains")
 
 
 def test_evaluation_requests_validated(client: TestClient, keys: Keys) -> None:
