@@ -299,8 +299,17 @@ def corrupted_param(draw: st.DrawFn) -> Request:
         st.one_of(st.sampled_from(_INT_EDGES), _evil_text(), st.sampled_from(["1e3", "1.5", "-0", "0x10"]))
     )
     text = str(value)
+    if method == "DELETE" and _is_one(text):
+        text = "2"  # never delete the seeded manual controller (id 1) that the base bodies refer to
     url = template.format(v=quote(text, safe="", errors="surrogatepass"))
     return Request(method, url, None, name, location, op=f"{method} {template}")
+
+
+def _is_one(text: str) -> bool:
+    try:
+        return int(text.strip()) == 1
+    except ValueError:
+        return False
 
 
 def requests() -> st.SearchStrategy[Request]:
