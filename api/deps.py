@@ -25,6 +25,7 @@ from starlette.concurrency import run_in_threadpool
 
 from api.errors import Forbidden, NotFound, Unauthorized
 from api.settings import ApiSettings
+from hushtune.limits import INT32_MAX, INT64_MAX
 from services import keys
 from services.store import queries
 from services.store.db import Store
@@ -184,11 +185,11 @@ WriteKey = Annotated[Principal, Depends(require_write)]
 AdminKey = Annotated[Principal, Depends(require_admin)]
 
 # Ids are positive and fit the columns; anything else is a 422 naming the path parameter.
-StudyId = Annotated[int, Path(ge=1, le=2**31 - 1, description="Study id.")]
-TrialId = Annotated[int, Path(ge=1, le=2**63 - 1, description="Trial id.")]
-CampaignId = Annotated[int, Path(ge=1, le=2**31 - 1, description="Campaign id.")]
-ControllerId = Annotated[int, Path(ge=1, le=2**31 - 1, description="Controller id.")]
-EvaluationId = Annotated[int, Path(ge=1, le=2**31 - 1, description="Controller evaluation id.")]
+StudyId = Annotated[int, Path(ge=1, le=INT32_MAX, description="Study id.")]
+TrialId = Annotated[int, Path(ge=1, le=INT64_MAX, description="Trial id.")]
+CampaignId = Annotated[int, Path(ge=1, le=INT32_MAX, description="Campaign id.")]
+ControllerId = Annotated[int, Path(ge=1, le=INT32_MAX, description="Controller id.")]
+EvaluationId = Annotated[int, Path(ge=1, le=INT32_MAX, description="Controller evaluation id.")]
 
 
 def _owned(store: Store, find: Callable[[Any, int], Any], ident: int, principal: Principal, what: str) -> Any:

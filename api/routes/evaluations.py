@@ -23,12 +23,13 @@ from api.schemas.evaluations import (
     NoiseMapPublic,
     TracePublic,
 )
+from hushtune.limits import INT32_MAX
 from services.jobs import payload, queries
 
 router = APIRouter(tags=["evaluations"], route_class=AuthFirstRoute)
 
 Seed = Annotated[
-    int | None, Query(ge=0, le=2**31 - 1, description="One of the evaluation's seeds (default: the first).")
+    int | None, Query(ge=0, le=INT32_MAX, description="One of the evaluation's seeds (default: the first).")
 ]
 
 

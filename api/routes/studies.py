@@ -21,6 +21,7 @@ from api.schemas.studies import (
     StudyStatus,
 )
 from api.sse import MEDIA_TYPE
+from hushtune.limits import INT32_MAX
 from services import catalog
 from services.store import queries
 from services.store.db import Store
@@ -66,8 +67,8 @@ def list_studies(
     principal: ReadKey,
     status: StudyStatus | None = None,
     algorithm: Algorithm | None = None,
-    campaign_id: Annotated[int | None, Query(ge=1, le=2**31 - 1)] = None,
-    owner_key_id: Annotated[int | None, Query(ge=1, le=2**31 - 1)] = None,
+    campaign_id: Annotated[int | None, Query(ge=1, le=INT32_MAX)] = None,
+    owner_key_id: Annotated[int | None, Query(ge=1, le=INT32_MAX)] = None,
     limit: Annotated[int, Query(ge=1, le=200)] = 50,
     offset: Annotated[int, Query(ge=0, le=1_000_000)] = 0,
 ) -> StudiesPublic:

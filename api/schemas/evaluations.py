@@ -11,9 +11,10 @@ import datetime as dt
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from api.schemas.common import Page, PublicModel
+from hushtune.limits import INT32_MAX
 from hushtune.names import EvaluationStatus
 from services.jobs.queries import MAX_SEEDS as MAX_EVALUATION_SEEDS
-from services.studies.spec import TurbulenceSpec, WaypointSpec
+from services.studies.spec import MAX_WAYPOINTS, CostWeights, MissionName, TurbulenceSpec, WaypointSpec
 
 
 class EvaluationCreate(BaseModel):
@@ -21,7 +22,7 @@ class EvaluationCreate(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    mission: str | list[WaypointSpec] = Field(
+    mission: MissionName | list[WaypointSpec] = Field(
         default="unseen_test", description="A mission name (packaged or stored) or a list of waypoints."
     )
     turbulence: TurbulenceSpec = Field(default_factory=TurbulenceSpec)
@@ -31,13 +32,20 @@ class EvaluationCreate(BaseModel):
         max_length=MAX_EVALUATION_SEEDS,
         description="Turbulence seeds; results are averaged over them.",
     )
-    cost_weights: dict[str, float] | None = None
+    cost_weights: CostWeights | None = None
+
+    @field_validator("mission")
+    @classmethod
+    def _waypoint_count(cls, value: str | list[WaypointSpec]) -> str | list[WaypointSpec]:
+        if isinstance(value, list) and not 1 <= len(value) <= MAX_WAYPOINTS:
+            raise ValueError(f"a mission needs 1 to {MAX_WAYPOINTS} waypoints, got {len(value)}")
+        return value
 
     @field_validator("seeds")
     @classmethod
     def _seed_range(cls, value: list[int]) -> list[int]:
         for i, s in enumerate(value):
-            if not 0 <= s <= 2**31 - 1:
+            if not 0 <= s <= INT32_MAX:
                 raise ValueError(f"seeds[{i}] must be in [0, 2^31 - 1]")
         if len(set(value)) != len(value):
             raise ValueError("seeds must be distinct")

@@ -20,9 +20,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn
 
-MAX_SEED = 2**32 - 1
+from hushtune.limits import INT32_MAX, SEED_MAX
+
+MAX_SEED = SEED_MAX
 """Largest study seed (``StudySpec.seed``); evaluations take the same range."""
-MAX_ROW_ID = 2**31 - 1
+MAX_ROW_ID = INT32_MAX
 """Largest id of a study, controller, mission or key (an ``Integer`` column on PostgreSQL)."""
 MAX_WORKERS = 256
 """Largest local pool or Celery concurrency (``Settings.local_workers``)."""

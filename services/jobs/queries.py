@@ -20,6 +20,7 @@ from sqlalchemy import func, insert, select
 from sqlalchemy.orm import Session
 
 from hushtune.errors import FieldError, NotFoundError, QuotaExceeded
+from hushtune.limits import INT32_MAX
 from hushtune.names import TERM_NAMES, EvaluationStatus
 from services.store import queries as store_queries
 from services.store.models import Controller, ControllerEvaluation, Flight, utcnow
@@ -121,7 +122,7 @@ def check_seeds(seeds: Sequence[int]) -> list[int]:
     if not 1 <= len(out) <= MAX_SEEDS:
         raise FieldError("seeds", f"give between 1 and {MAX_SEEDS} seeds, got {len(out)}")
     for i, s in enumerate(out):
-        if not 0 <= s <= 2**31 - 1:
+        if not 0 <= s <= INT32_MAX:
             raise FieldError(f"seeds.{i}", "must be in [0, 2^31 - 1]")
     if len(set(out)) != len(out):
         raise FieldError("seeds", "must be distinct")

@@ -17,6 +17,7 @@ from typing import Any, Literal
 from sqlalchemy import ColumnElement, func, literal_column, select, text
 from sqlalchemy.orm import Session
 
+from hushtune.limits import INT32_MAX as MAX_ROW_ID
 from hushtune.names import (
     EvaluationStatus,
     StudyStatus,
@@ -46,7 +47,6 @@ Improvement = tuple[int, float, float | None]
 """A trial that improved the best so far: ``(number, cost, elapsed_s)``."""
 
 
-MAX_ROW_ID = 2**31 - 1
 """Largest id an ``Integer`` primary key holds on PostgreSQL: a larger one names no row."""
 
 
