@@ -236,5 +236,10 @@ def prepare_warm_starts(store: Store, specs: Sequence[Any]) -> None:
     Today that is the automated Ziegler-Nichols controller (:func:`ensure_ziegler_nichols`) for a
     ``"ziegler-nichols"`` warm start; other warm starts resolve inside the transaction.
     """
-    if any(getattr(spec, "warm_start", None) == "ziegler-nichols" for spec in specs):
+    if needs_preparation(specs):
         ensure_ziegler_nichols(store)
+
+
+def needs_preparation(specs: Sequence[Any]) -> bool:
+    """Whether :func:`prepare_warm_starts` may run a procedure (seconds) for these specs."""
+    return any(getattr(spec, "warm_start", None) == "ziegler-nichols" for spec in specs)

@@ -13,6 +13,7 @@ from services import catalog
 from services.store import queries
 from services.store.db import Store
 from services.studies import campaigns
+from services.studies import service as studies
 
 router = APIRouter(prefix="/campaigns", tags=["campaigns"], route_class=AuthFirstRoute)
 
@@ -40,7 +41,19 @@ def create_campaign(
         budget=body.budget,
         seed=body.seed,
     )
-    catalog.prepare_warm_starts(store, [spec for _, spec in items])  # outside the write transaction
+    specs = [spec for _, spec in items]
+    if catalog.needs_preparation(specs):
+        # Refuse an over-quota campaign before the (slow) preparation; the write below counts again.
+        with store.transaction() as session:
+            studies.check_study_quota(
+                session,
+                principal.key_id,
+                requested=len(items),
+                limit=settings.api_max_concurrent_studies_per_key,
+                admin=principal.is_admin,
+                lock=False,
+            )
+        catalog.prepare_warm_starts(store, specs)  # outside the write transaction
     with store.transaction(write=True) as session:
         campaign = campaigns.create_campaign(
             session,

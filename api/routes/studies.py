@@ -47,14 +47,21 @@ def create_study(
     spec: StudySpec, store: StoreDep, settings: SettingsDep, principal: WriteKey, response: Response
 ) -> StudyCreated:
     """Submit a study (a `StudySpec`; everything but name, algorithm and budget has a default)."""
-    catalog.prepare_warm_starts(store, [spec])  # outside the write transaction below
+    quota = settings.api_max_concurrent_studies_per_key
+    if catalog.needs_preparation([spec]):
+        # Refuse an over-quota request before the (slow) preparation; the write below counts again.
+        with store.transaction() as session:
+            studies.check_study_quota(
+                session, principal.key_id, requested=1, limit=quota, admin=principal.is_admin, lock=False
+            )
+        catalog.prepare_warm_starts(store, [spec])  # outside the write transaction below
     with store.transaction(write=True) as session:
         study = studies.create_study(
             session,
             spec,
             owner_key_id=principal.key_id,
             admin=principal.is_admin,
-            max_unfinished=settings.api_max_concurrent_studies_per_key,
+            max_unfinished=quota,
             check_settings=True,
         )
     response.headers["Location"] = f"/api/v1/studies/{study.id}"

@@ -51,6 +51,19 @@ def user_error(exc: BaseException) -> str | None:
     return None
 
 
+def _flagged(args: argparse.Namespace, exc: Exception) -> str | None:
+    """A FieldError of a spec built from options (``tune``, ``evaluate``), named by its option."""
+    from hushtune.errors import FieldError
+
+    if not isinstance(exc, FieldError) or getattr(args, "spec", None):
+        return None
+    if args.command not in ("tune", "evaluate"):
+        return None
+    from services.cli._scenario import flag_message
+
+    return flag_message(exc.field, exc.reason)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Build the top-level parser with every discovered sub-command."""
     from services.cli._args import CliParser
@@ -70,7 +83,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `hushtune` console script."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help (0) or an argument error, already printed (2)
+        return exc.code if isinstance(exc.code, int) else 2
     func = getattr(args, "func", None)
     if func is None:
         parser.print_help()
@@ -78,7 +94,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(func(args) or 0)
     except Exception as exc:
-        message = user_error(exc)
+        message = _flagged(args, exc) or user_error(exc)
         if message is None:
             raise
         print(f"hushtune {args.command}: error: {message}", file=sys.stderr)

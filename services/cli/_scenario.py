@@ -88,3 +88,38 @@ def scenario_given(args: argparse.Namespace) -> list[str]:
         "--cost-weights": args.cost_weights is not None,
     }
     return [flag for flag, on in given.items() if on]
+
+
+# The option that sets each StudySpec field, so a FieldError of the shared validation names what
+# the user typed (``--cost-weights: noise: ...``), not the spec path they never wrote.
+_FLAGS = (
+    ("turbulence.settings", "--turbulence-settings"),
+    ("turbulence.seeding", "--seeding"),
+    ("cost_weights", "--cost-weights"),
+    ("settings", "--settings"),
+    ("budget.max_evaluations", "--max-evals"),
+    ("budget.max_active_seconds", "--max-seconds"),
+    ("budget.target_cost", "--target-cost"),
+    ("batch_size", "--batch-size"),
+    ("warm_start", "--warm-start"),
+    ("search_box", "--box"),
+    ("mission", "--mission"),
+    ("algorithm", "--algorithm"),
+    ("name", "--name"),
+    ("seed", "--seed"),
+)
+
+
+def flag_message(field: str, reason: str) -> str | None:
+    """``field: reason`` said with the option that set ``field``, or None when no option does.
+
+    A waypoint's field reads as in the mission file (``--mission: waypoints[0].z: ...``).
+    """
+    for prefix, flag in _FLAGS:
+        if field == prefix or field.startswith(prefix + "."):
+            rest = field[len(prefix) + 1 :]
+            if prefix == "mission" and rest:
+                index, _, key = rest.partition(".")
+                rest = f"waypoints[{index}]" + (f".{key}" if key else "") if index.isdigit() else rest
+            return f"{flag}: {rest}: {reason}" if rest else f"{flag}: {reason}"
+    return None

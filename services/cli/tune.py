@@ -58,8 +58,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--box", default="bounded", choices=["bounded", "wide"], help="search box (default bounded)"
     )
-    # Spec fields are parsed by type here and range-checked by parse_spec (the REST path), which
-    # names them by their spec field (budget.max_evaluations, seed, batch_size).
+    # Spec fields are parsed by type here and range-checked by parse_spec (the REST path); its
+    # FieldError is printed with the option that set the field (``_scenario.flag_message``).
     p.add_argument("--max-evals", type=int, help="evaluation budget")
     p.add_argument("--max-seconds", type=float, help="active wall-time budget [s], summed across restarts")
     p.add_argument("--target-cost", type=float, help="stop when the best cost reaches this")

@@ -46,20 +46,29 @@ class TooManyStudies(StudyError, QuotaExceeded):
 
 
 def check_study_quota(
-    session: Session, owner_key_id: int | None, *, requested: int, limit: int | None, admin: bool = False
+    session: Session,
+    owner_key_id: int | None,
+    *,
+    requested: int,
+    limit: int | None,
+    admin: bool = False,
+    lock: bool = True,
 ) -> None:
     """Refuse ``requested`` new studies that would take ``owner_key_id`` past ``limit`` unfinished ones.
 
     Call it in the write transaction that inserts the studies, before inserting anything: it locks
     the key's row (``queries.lock_api_key``), so that concurrent requests of one key are counted
     in turn and cannot overshoot together. No limit binds the CLI (no owner) or an admin key.
+    ``lock=False``: an early check in a read transaction (before slow work), never the one that
+    admits.
 
     Raises:
         TooManyStudies: the owner's queued, running and paused studies plus ``requested`` pass ``limit``.
     """
     if limit is None or owner_key_id is None or admin:
         return
-    queries.lock_api_key(session, owner_key_id)
+    if lock:
+        queries.lock_api_key(session, owner_key_id)
     active = queries.count_unfinished_studies(session, owner_key_id)
     if active + requested > limit:
         raise TooManyStudies("unfinished studies", active, requested, limit)

@@ -197,3 +197,16 @@ def test_concurrent_requests_of_one_key_cannot_overshoot_a_quota(backend: str, t
             store.transaction(write=True) as s,
         ):
             create_study(s, spec, owner_key_id=key.id, max_unfinished=3)
+
+
+def test_an_over_quota_request_runs_no_ziegler_nichols_procedure(settings, store, keys: Keys) -> None:
+    # The procedure takes seconds of simulation; a request the quota refuses must not start it.
+    zn_study = {**MINIMAL_SPEC, "name": "zn", "warm_start": "ziegler-nichols"}
+    zn_campaign = {"name": "zn", "studies": [zn_study], "budget": None}
+    with _quota_app(settings, store, api_max_concurrent_studies_per_key=1) as c:
+        assert c.post(f"{API}/studies", json=MINIMAL_SPEC, headers=keys.owner).status_code == 201
+        assert _is_quota_refusal(c.post(f"{API}/studies", json=zn_study, headers=keys.owner))
+        assert _is_quota_refusal(c.post(f"{API}/campaigns", json=zn_campaign, headers=keys.owner))
+    with store.transaction() as s:
+        assert store_queries.ziegler_nichols_controller(s) is None
+    assert _count(store, Study) == 1 and _count(store, Campaign) == 0

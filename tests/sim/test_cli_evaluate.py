@@ -47,4 +47,5 @@ def test_evaluate_bad_mission_file_names_the_field(tmp_path, capsys: pytest.Capt
     mission = tmp_path / "bad.json"
     mission.write_text(json.dumps([{"x": 0, "y": 0, "z": -3}]))
     assert main(["evaluate", "--mission", str(mission)]) == 2
-    assert "waypoints[0].z" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--mission: waypoints[0]" in err and "z must be >= 0" in err

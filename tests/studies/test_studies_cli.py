@@ -52,13 +52,13 @@ def test_db_upgrade_then_studies_commands(tmp_path, capsys: pytest.CaptureFixtur
     ("args", "needle"),
     [
         (["--algorithm", "adam"], "unknown algorithm"),
-        (["--max-evals", "0"], "budget.max_evaluations"),
-        (["--warm-start", "1,2,3"], "warm_start"),
-        (["--mission", "atlantis"], "mission: unknown mission"),
+        (["--max-evals", "0"], "--max-evals: "),
+        (["--warm-start", "1,2,3"], "--warm-start: "),
+        (["--mission", "atlantis"], "--mission: unknown mission"),
         # Raised while the study is created (resolution, optimizer check): the same FieldError line.
-        (["--warm-start", "controller:nope"], "warm_start.controller: no controller"),
-        (["--warm-start", "ziegler-nichols", "--max-evals", "0"], "budget.max_evaluations"),
-        (["--settings", '{"no_such_setting": 1}'], "settings: "),
+        (["--warm-start", "controller:nope"], "--warm-start: controller: no controller"),
+        (["--warm-start", "ziegler-nichols", "--max-evals", "0"], "--max-evals: "),
+        (["--settings", '{"no_such_setting": 1}'], "--settings: "),
     ],
 )
 def test_tune_rejects_bad_input_in_one_line(tmp_path, capsys, args, needle) -> None:  # type: ignore[no-untyped-def]

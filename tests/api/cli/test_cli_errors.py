@@ -1,6 +1,6 @@
 """Every bad argument of every sub-command: one line on stderr naming it, exit 2, nothing written.
 
-Most cases run ``services.cli.main`` in this process (argparse exits 2 through ``SystemExit``,
+Most cases run ``services.cli.main`` in this process (an argparse refusal returns 2 like any other,
 handler errors return 2); a few run ``python -m services.cli`` as a real process, for what only a
 fresh process shows (settings read from the environment, the module imports, the exit code the
 shell sees).
@@ -51,11 +51,11 @@ CASES: list[tuple[str, list[str], str]] = [
     ("tune", ["--seed", "x"], "--seed"),
     ("tune", ["--seed", BIG], "seed"),
     ("tune", ["--max-evals", "nan"], "--max-evals"),
-    ("tune", ["--max-evals", BIG], "budget.max_evaluations"),
-    ("tune", ["--max-seconds", "nan"], "budget.max_active_seconds"),
-    ("tune", ["--max-seconds=-inf"], "budget.max_active_seconds"),
+    ("tune", ["--max-evals", BIG], "--max-evals: "),
+    ("tune", ["--max-seconds", "nan"], "--max-seconds: "),
+    ("tune", ["--max-seconds=-inf"], "--max-seconds: "),
     ("tune", ["--target-cost", "inf"], "target_cost"),
-    ("tune", ["--batch-size", "0"], "batch_size"),
+    ("tune", ["--batch-size", "0"], "--batch-size: "),
     ("tune", ["--workers", "-1"], "--workers"),
     ("tune", ["--workers", "0"], "--workers"),
     ("tune", ["--workers", "1e3"], "--workers"),
@@ -83,10 +83,10 @@ CASES: list[tuple[str, list[str], str]] = [
     ("tune", ["--algorithm", "adam"], "algorithm"),
     ("tune", ["--warm-start", f"controller:{BIG}"], "--warm-start"),
     ("tune", ["--warm-start", "1,2,x"], "--warm-start"),
-    ("tune", ["--turbulence-settings", '{"w20_knots": -1}'], "turbulence.settings"),
-    ("tune", ["--turbulence-settings", '{"no_such": 1}'], "turbulence.settings"),
-    ("tune", ["--cost-weights", '{"nois": 1}'], "cost_weights"),
-    ("tune", ["--cost-weights", '{"noise": 1e999}'], "cost_weights"),
+    ("tune", ["--turbulence-settings", '{"w20_knots": -1}'], "--turbulence-settings: w20_knots: "),
+    ("tune", ["--turbulence-settings", '{"no_such": 1}'], "--turbulence-settings: no_such: "),
+    ("tune", ["--cost-weights", '{"nois": 1}'], "--cost-weights: nois: "),
+    ("tune", ["--cost-weights", '{"noise": 1e999}'], "--cost-weights: noise: "),
     ("tune", ["--seeding", "random"], "--seeding"),
     ("tune", ["--db", "foo://"], "--db"),
     ("tune", ["--db", "sqlite:///{d}/missing/dir/x.db"], "--db"),
@@ -110,7 +110,7 @@ CASES: list[tuple[str, list[str], str]] = [
     ("evaluate", ["--mission", "atlantis"], "mission"),
     ("evaluate", ["--mission", "{d}/wp_bad.json"], "mission"),
     ("evaluate", ["--turbulence-settings", "{bad"], "--turbulence-settings"),
-    ("evaluate", ["--turbulence-settings", '{"enabled": true}'], "turbulence.settings.enabled"),
+    ("evaluate", ["--turbulence-settings", '{"enabled": true}'], "--turbulence-settings: enabled: "),
     ("evaluate", ["--cost-weights", "{d}/missing.json"], "--cost-weights"),
     ("evaluate", ["--trial", "best"], "--trial"),
     ("evaluate", ["--trial", "-1"], "--trial"),
@@ -176,10 +176,7 @@ def test_bad_argument_is_one_line_and_exit_2(files, capsys, command, args, needl
     argv = [command, *_fill(args, files)]
     if command == "tune" and "--db" not in args:
         argv += ["--db", f"sqlite:///{files['dir']}/tune.db"]
-    try:
-        code = main(argv)
-    except SystemExit as exc:  # argparse: the argument's type refused it
-        code = exc.code
+    code = main(argv)
     captured = capsys.readouterr()
     err = captured.err.strip()
     assert code == 2, (argv, captured)
