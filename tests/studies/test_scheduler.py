@@ -134,7 +134,13 @@ def test_stop_request_pauses_and_the_same_study_resumes_identically(
 def test_invalid_optimizer_settings_fail_the_study_not_the_scheduler(
     sqlite_store: Store, local_pool: LocalExecutor
 ) -> None:
-    sid = _create(sqlite_store, short_spec("bad", "pso", n=6, batch=3, settings={"inertia": 5.0}))
+    # Submission refuses such settings now; a row stored before that check still reaches the
+    # scheduler, which must fail that study with the reason and go on.
+    sid = _create(sqlite_store, short_spec("bad", "pso", n=6, batch=3))
+    with sqlite_store.transaction(write=True) as s:
+        row = s.get(Study, sid)
+        assert row is not None
+        row.spec = {**row.spec, "settings": {"inertia": 5.0}}
     assert Scheduler(sqlite_store, local_pool).drive(sid) == "failed"
     study = _study(sqlite_store, sid)
     assert study.status == "failed" and "inertia" in (study.error or "")
