@@ -54,28 +54,6 @@ def _env(grace: float | None) -> dict[str, str]:
     return env
 
 
-def _n_done(url: str, sid: int | None = None) -> int:
-    from sqlalchemy import select
-
-    from services.store import open_store
-    from services.store.models import Study
-
-    try:
-        store = open_store(url)
-    except Exception:
-        return 0
-    try:
-        with store.transaction() as s:
-            stmt = select(Study.n_complete + Study.n_failed)
-            if sid is not None:
-                stmt = stmt.where(Study.id == sid)
-            return int(s.scalar(stmt.limit(1)) or 0)
-    except Exception:
-        return 0
-    finally:
-        store.dispose()
-
-
 def _sigterm(proc: subprocess.Popen) -> tuple[float, int]:
     t0 = time.monotonic()
     proc.send_signal(signal.SIGTERM)
@@ -107,7 +85,7 @@ def _wait(predicate: Any, timeout: float, what: str, log: Path) -> None:
 
 
 def _tune(tmp: Path, grace: float | None, kill: bool = False) -> tuple[float, int]:
-    from services.studies.testing import HOP, hushtune
+    from services.studies.testing import HOP, evaluations_done, hushtune
 
     url = f"sqlite:///{tmp / 'tune.db'}"
     mission = tmp / "hop.json"
@@ -117,14 +95,19 @@ def _tune(tmp: Path, grace: float | None, kill: bool = False) -> tuple[float, in
                     "--mission", str(mission), "--max-evals", str(BIG), "--db", url, "--workers", "2",
                     "--no-progress", env=_env(grace), log=log)  # fmt: skip
     try:
-        _wait(lambda: _n_done(url) >= 12, 180, "12 evaluations", log)
-        if kill:
-            n, took = _sigkill_vanish(proc)
-            return took, n
-        return _sigterm(proc)
+        _wait(lambda: evaluations_done(url) >= 12, 180, "12 evaluations", log)
+        return _stop(proc, kill)
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def _stop(proc: subprocess.Popen, kill: bool) -> tuple[float, int]:
+    """SIGKILL (seconds until its tree is gone, processes left) or SIGTERM (seconds, exit code)."""
+    if kill:
+        n, took = _sigkill_vanish(proc)
+        return took, n
+    return _sigterm(proc)
 
 
 def _free_port() -> int:
@@ -136,7 +119,7 @@ def _free_port() -> int:
 def _serve(tmp: Path, grace: float | None, kill: bool = False) -> tuple[float, int]:
     from services.store.testing import migrated_store
     from services.studies.service import create_study
-    from services.studies.testing import HOP, hushtune, short_spec
+    from services.studies.testing import HOP, evaluations_done, hushtune, short_spec
 
     url = f"sqlite:///{tmp / 'serve.db'}"
     store = migrated_store(url)
@@ -147,11 +130,8 @@ def _serve(tmp: Path, grace: float | None, kill: bool = False) -> tuple[float, i
     port = str(_free_port())
     proc = hushtune("serve", "--db", url, "--port", port, "--workers", "2", env=_env(grace), log=log)
     try:
-        _wait(lambda: _n_done(url, sid) >= 12, 180, "12 evaluations", log)
-        if kill:
-            n, took = _sigkill_vanish(proc)
-            return took, n
-        return _sigterm(proc)
+        _wait(lambda: evaluations_done(url, sid) >= 12, 180, "12 evaluations", log)
+        return _stop(proc, kill)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -161,7 +141,7 @@ def _distributed(tmp: Path, grace: float | None, pg_url: str) -> dict[str, tuple
     """One scheduler and one worker on a running study: SIGTERM the worker, then the scheduler."""
     from services.store import Store
     from services.studies.service import create_study
-    from services.studies.testing import hushtune, short_spec
+    from services.studies.testing import evaluations_done, hushtune, short_spec
 
     broker = f"redis://127.0.0.1:6379/{REDIS_DB}"
     subprocess.run(["redis-cli", "-n", REDIS_DB, "flushdb"], capture_output=True, check=True)
@@ -176,8 +156,8 @@ def _distributed(tmp: Path, grace: float | None, pg_url: str) -> dict[str, tuple
                      "--chunk-size", "3", "--study", str(sid), env=_env(grace), log=slog)  # fmt: skip
     try:
         _wait(lambda: wlog.exists() and b"ready." in wlog.read_bytes(), 60, "worker ready", wlog)
-        start = _n_done(pg_url, sid)
-        _wait(lambda: _n_done(pg_url, sid) >= start + 6, 180, "6 evaluations", slog)
+        start = evaluations_done(pg_url, sid)
+        _wait(lambda: evaluations_done(pg_url, sid) >= start + 6, 180, "6 evaluations", slog)
         out = {"worker": _sigterm(worker)}
         out["scheduler"] = _sigterm(sched)
         return out

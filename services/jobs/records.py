@@ -197,12 +197,7 @@ def end_dispatch(
         values.update(error=reason[:4000], task_id=None)
     won = session.execute(
         update(Flight)
-        .where(
-            Flight.id == flight_id,
-            Flight.status == EvaluationStatus.RUNNING,
-            Flight.claimed_by == claimed_by,
-            Flight.attempts == attempts,
-        )
+        .where(*_held(flight_id, claimed_by, attempts))
         .values(**values)
         .returning(Flight.id)
         .execution_options(synchronize_session=False)
@@ -250,6 +245,16 @@ def abandoned(
     return out
 
 
+def _held(flight_id: int, claimed_by: str | None, attempts: int) -> tuple[Any, ...]:
+    """The conditions of "this dispatch of the flight is still the caller's" (fencing)."""
+    return (
+        Flight.id == flight_id,
+        Flight.status == EvaluationStatus.RUNNING,
+        Flight.claimed_by == claimed_by,
+        Flight.attempts == attempts,
+    )
+
+
 def hand_back(session: Session, flight_id: int, *, claimed_by: str, attempts: int) -> bool:
     """Queue a claimed flight again without counting the dispatch (a graceful stop, not a failure).
 
@@ -257,12 +262,7 @@ def hand_back(session: Session, flight_id: int, *, claimed_by: str, attempts: in
     """
     won = session.execute(
         update(Flight)
-        .where(
-            Flight.id == flight_id,
-            Flight.status == EvaluationStatus.RUNNING,
-            Flight.claimed_by == claimed_by,
-            Flight.attempts == attempts,
-        )
+        .where(*_held(flight_id, claimed_by, attempts))
         .values(
             status=EvaluationStatus.QUEUED,
             attempts=Flight.attempts - 1,

@@ -136,6 +136,30 @@ def celery_workers(
             stop(p)
 
 
+
+def evaluations_done(url: str, study_id: int | None = None) -> int:
+    """Finished trials of a study (the first one if ``study_id`` is None) as another process wrote
+    them; 0 while the database is not there yet or is being migrated."""
+    from sqlalchemy import select
+
+    from services.store import open_store
+    from services.store.models import Study
+
+    try:
+        store = open_store(url)
+    except Exception:
+        return 0
+    try:
+        with store.transaction() as s:
+            stmt = select(Study.n_complete + Study.n_failed)
+            if study_id is not None:
+                stmt = stmt.where(Study.id == study_id)
+            return int(s.scalar(stmt.order_by(Study.id).limit(1)) or 0)
+    except Exception:
+        return 0
+    finally:
+        store.dispose()
+
 def wait_for(predicate: Any, timeout: float, step: float = 0.1) -> bool:
     """Poll ``predicate()`` until it is true or ``timeout`` seconds pass; return its last value."""
     end = time.monotonic() + timeout

@@ -39,6 +39,7 @@ from services.studies.testing import (
     alive,
     celery_workers,
     descendants,
+    evaluations_done,
     hushtune,
     python_env,
     short_spec,
@@ -94,20 +95,6 @@ def _study(store: Store, sid: int) -> Study:
         return study
 
 
-def _n_done(url: str, sid: int) -> int:
-    try:
-        store = open_store(url)
-    except Exception:
-        return 0
-    try:
-        with store.transaction() as s:
-            return int(s.scalar(select(Study.n_complete + Study.n_failed).where(Study.id == sid)) or 0)
-    except Exception:
-        return 0
-    finally:
-        store.dispose()
-
-
 # ---------------------------------------------------------------------- tune
 TUNE_N = 96
 TUNE_SPEC: dict[str, Any] = {
@@ -137,7 +124,8 @@ def test_tune_sigterm_then_sigkill_resume_identically_without_orphans(
     # 1. SIGTERM mid-study: paused, lease released, exit 0 within the bound, nothing left running.
     first = hushtune(*args, env=_env(), log=log)
     try:
-        assert wait_for(lambda: _n_done(url, 1) >= 12, timeout=120, step=0.05), log.read_text()[-2000:]
+        done = wait_for(lambda: evaluations_done(url, 1) >= 12, timeout=120, step=0.05)
+        assert done, log.read_text()[-2000:]
         tree = descendants(first.pid)
         assert tree, "the local pool should be running"
         rc, took = sigterm_and_time(first)
@@ -153,7 +141,7 @@ def test_tune_sigterm_then_sigkill_resume_identically_without_orphans(
     second = hushtune(*args, env=_env(), log=log)
     try:
         paused = study.n_done
-        progressed = wait_for(lambda: paused + 12 <= _n_done(url, 1), timeout=120, step=0.05)
+        progressed = wait_for(lambda: paused + 12 <= evaluations_done(url, 1), timeout=120, step=0.05)
         assert progressed, log.read_text()[-2000:]
         tree = descendants(second.pid)
         second.kill()
