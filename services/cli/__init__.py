@@ -16,9 +16,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import pkgutil
 import sys
 from collections.abc import Sequence
+
+BROKEN_PIPE_EXIT = 141
+"""Exit code when stdout's reader went away: 128 + SIGPIPE (13), as the shell reports for ``cat``."""
 
 
 class CliError(Exception):
@@ -92,7 +96,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(func(args) or 0)
+        code = int(func(args) or 0)
+        sys.stdout.flush()  # a closed pipe surfaces here, not in the interpreter's exit
+        return code
+    except BrokenPipeError:
+        _silence_stdout()
+        return BROKEN_PIPE_EXIT
     except Exception as exc:
         message = _flagged(args, exc) or user_error(exc)
         if message is None:
@@ -102,6 +111,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"hushtune {args.command}: interrupted", file=sys.stderr)
         return 130
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so the interpreter's final flush does not raise again.
+
+    The recipe of the Python docs ("Note on SIGPIPE", ``signal`` module); a stdout without a file
+    descriptor (a test's capture) needs nothing.
+    """
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # io.UnsupportedOperation is an OSError + ValueError
+        pass
 
 
 if __name__ == "__main__":

@@ -34,6 +34,18 @@ def add_db_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def status_text(status: str, stop_reason: str | None, error: str | None) -> str:
+    """A study's status as the CLI prints it: ``completed (max_evaluations)``, ``failed (error): why``.
+
+    The stored ``error`` is the only place a failed study says what went wrong (bad settings, every
+    trial failing), so it is printed with the status, on one line.
+    """
+    text = status if not stop_reason else f"{status} ({stop_reason})"
+    if error:
+        text += ": " + " ".join(error.split())
+    return text
+
+
 def settings_error(exc: Exception, *, from_flags: set[str]) -> CliError:
     """A one-line ``CliError`` for invalid settings, naming the flag or the ``HUSHTUNE_*`` variable."""
     from pydantic import ValidationError

@@ -101,12 +101,17 @@ def handle(args: argparse.Namespace) -> int:
     import uvicorn
 
     from api.app import create_app
+    from services.cli._common import sqlite_file
     from services.store import SchemaMismatch, StoreUnavailable, open_store
     from services.store.db import is_sqlite
 
     settings = _settings(args)
     grace = grace_seconds(args)
     embedded = args.mode == "embedded" or (args.mode == "auto" and is_sqlite(settings.database_url))
+    path = sqlite_file(settings.database_url)
+    if not embedded and path is not None and not path.exists():  # refused without leaving an empty file
+        url = settings.database_url
+        raise CliError(f"database {url} does not exist; create it with `hushtune db upgrade --db {url}`")
     try:
         # Embedded use creates a brand-new SQLite database; a distributed API refuses an unknown schema.
         store = open_store(settings.database_url, create_if_blank=embedded, pool_size=10)

@@ -8,7 +8,7 @@ from typing import Any
 
 from hushtune.names import StudyStatus
 from services.cli._args import int_in, row_id
-from services.cli._common import add_db_argument, open_database, settings_for
+from services.cli._common import add_db_argument, open_database, settings_for, status_text
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -40,6 +40,7 @@ def _row(study: Any) -> dict[str, Any]:
         "algorithm": study.algorithm,
         "status": study.status,
         "stop_reason": study.stop_reason,
+        "error": study.error,
         "evaluations": progress.evaluations_done,
         "max_evaluations": study.max_evaluations,
         "failed": study.n_failed,
@@ -66,7 +67,10 @@ def _list(args: argparse.Namespace) -> int:
     for r in data:
         budget = f"{r['evaluations']}/{r['max_evaluations'] or '-'}"
         best = "-" if r["best_cost"] is None else f"{r['best_cost']:.4g}"
-        print(f"{r['id']:>5}  {r['status']:<10}{r['algorithm']:<10}{budget:>12}  {best:>12}  {r['name']}")
+        # A failed study's reason ends its line (one line per study, so `grep` and `head` still work).
+        why = f"  [{status_text(r['status'], r['stop_reason'], r['error'])[:120]}]" if r["error"] else ""
+        line = f"{r['id']:>5}  {r['status']:<10}{r['algorithm']:<10}{budget:>12}  {best:>12}  {r['name']}"
+        print(line + why)
     return 0
 
 
@@ -96,7 +100,9 @@ def _show(args: argparse.Namespace) -> int:
         print(json.dumps(row, indent=2))
     else:
         for key, value in row.items():
-            if key not in ("spec", "best", "baseline"):
+            if key == "status":
+                value = status_text(row["status"], row["stop_reason"], row["error"])
+            if key not in ("spec", "best", "baseline", "stop_reason", "error"):
                 print(f"{key:>16}: {value}")
         if row["best"]:
             print(f"{'best trial':>16}: #{row['best']['number']} cost {row['best']['cost']:.6g}")
@@ -117,8 +123,18 @@ def _control(args: argparse.Namespace) -> int:
     with store.transaction(write=True) as s:
         # StudyNotFound / InvalidTransition print as one line and exit 2 (services.cli.main).
         status = TRANSITIONS[args.action](s, args.study_id).status
+    queued = args.action == "resume" and status == StudyStatus.QUEUED
+    note = _driver_note(args.study_id, args.db) if queued else None
     if args.json:
-        print(json.dumps({"id": args.study_id, "status": status}))
+        print(json.dumps({"id": args.study_id, "status": status, **({"note": note} if note else {})}))
     else:
-        print(f"study {args.study_id}: {status}")
+        print(f"study {args.study_id}: {status}" + (f"; {note}" if note else ""))
     return 0
+
+
+def _driver_note(study_id: int, db: str | None) -> str:
+    """What continues a queued study: resuming only marks it, a scheduler has to pick it up."""
+    return (
+        "it continues when `hushtune serve` (embedded) or a `hushtune scheduler` runs on this "
+        f"database, or run `hushtune tune --resume {study_id}{f' --db {db}' if db else ''}` to drive it here"
+    )

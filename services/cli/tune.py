@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from services.cli import CliError, _args
-from services.cli._common import add_db_argument, open_database, settings_for
+from services.cli._common import add_db_argument, open_database, settings_for, status_text
 from services.cli._scenario import add_scenario_arguments, scenario_fields
 from services.cli._signals import Shutdown, add_grace_argument, grace_seconds
 
@@ -36,6 +36,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "the pool stopped; the same command resumes it. A second signal, or the grace running out, "
         "exits at once with status 1 (the study still resumes exactly).",
     )
+    p.add_argument(
+        "--resume",
+        metavar="ID",
+        type=_args.row_id,
+        help="continue study ID (queued, paused, or running under an expired lease) in this process; "
+        "takes no study-defining option",
+    )
+    first = len(p._actions)
     p.add_argument(
         "--spec", metavar="FILE", help="a StudySpec JSON file (other study options are then ignored)"
     )
@@ -66,6 +74,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--batch-size", type=int, help="candidates per generation (default: population or 8)")
     add_scenario_arguments(p)
+    # The options that define a study, with their defaults: `--resume` takes the stored study as it is.
+    study_options = {a.dest: (a.option_strings[0], a.default) for a in p._actions[first:]}
     add_db_argument(p)
     p.add_argument("--executor", choices=["local", "celery"], help="default: HUSHTUNE_EXECUTOR or local")
     p.add_argument("--workers", type=_args.workers, help="local pool size (default: one per core)")
@@ -73,7 +83,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print the result as JSON (no progress bar)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_grace_argument(p)
-    p.set_defaults(func=handle)
+    p.set_defaults(func=handle, study_options=study_options)
 
 
 def build_spec(args: argparse.Namespace) -> Any:
@@ -182,30 +192,39 @@ def handle(args: argparse.Namespace) -> int:
     from services.studies.scheduler import Driven, Scheduler
     from services.studies.service import create_study, find_resumable, resume_study
 
-    spec = build_spec(args)
-    check_offline(spec)
-    settings = settings_for(args, executor=args.executor, chunk_size=args.chunk_size)
-    grace = grace_seconds(args)
-    store = open_database(settings.database_url, create_if_blank=True)
-    try:
-        prepare_warm_starts(store, [spec])  # e.g. Ziegler-Nichols: computed once, outside the write below
-        with store.transaction(write=True) as s:
-            study = find_resumable(s, spec)
-            resumed = study is not None
-            if study is None:
-                study = create_study(s, spec, check_settings=True)
-            elif study.status == StudyStatus.PAUSED:
-                resume_study(s, study.id)
-            study_id, status = study.id, study.status
-    except StoreError as exc:
-        raise CliError(str(exc)) from None
-    if status in FINAL_STUDY_STATUSES:
-        _report(store, study_id, args, note=f"study {study_id} already {status}")
-        return 0 if status == StudyStatus.COMPLETED else 1
+    if args.resume is not None:
+        _refuse_study_options(args)
+        settings = settings_for(args, executor=args.executor, chunk_size=args.chunk_size)
+        grace = grace_seconds(args)
+        store = open_database(settings.database_url)  # a read first: a missing file is not created
+        study_id, name, total = _resume_by_id(store, args.resume)
+        resumed = True
+    else:
+        spec = build_spec(args)
+        check_offline(spec)
+        settings = settings_for(args, executor=args.executor, chunk_size=args.chunk_size)
+        grace = grace_seconds(args)
+        store = open_database(settings.database_url, create_if_blank=True)
+        try:
+            prepare_warm_starts(store, [spec])  # e.g. Ziegler-Nichols: computed once, outside the write below
+            with store.transaction(write=True) as s:
+                study = find_resumable(s, spec)
+                resumed = study is not None
+                if study is None:
+                    study = create_study(s, spec, check_settings=True)
+                elif study.status == StudyStatus.PAUSED:
+                    resume_study(s, study.id)
+                study_id, status = study.id, study.status
+        except StoreError as exc:
+            raise CliError(str(exc)) from None
+        if status in FINAL_STUDY_STATUSES:
+            _report(store, study_id, args, note=f"study {study_id} already {status}")
+            return 0 if status == StudyStatus.COMPLETED else 1
+        name, total = spec.name, spec.budget.max_evaluations
     if resumed and not args.json:
-        print(f"resuming study {study_id} ({spec.name})", file=sys.stderr)
+        print(f"resuming study {study_id} ({name})", file=sys.stderr)
     executor = make_executor(settings, workers=args.workers)
-    bar = _Bar(spec.budget.max_evaluations, enabled=not (args.json or args.no_progress))
+    bar = _Bar(total, enabled=not (args.json or args.no_progress))
     scheduler = Scheduler(
         store,
         executor,
@@ -238,11 +257,46 @@ def handle(args: argparse.Namespace) -> int:
         shutdown.restore()
     stopped = outcome == Driven.NOT_ACQUIRED and scheduler.stop_event.is_set()
     if outcome in (Driven.STOPPED, Driven.PAUSED) or stopped:
-        print(f"study {study_id} paused; run the same command again to resume", file=sys.stderr)
+        print(
+            f"study {study_id} paused; run the same command again (or `hushtune tune --resume {study_id}`) "
+            "to resume",
+            file=sys.stderr,
+        )
         # Ctrl-C keeps the shell's convention (130); SIGTERM is a service manager's normal stop (0).
         return 0 if shutdown.signum == signal.SIGTERM else 130
     _report(store, study_id, args)
     return 0 if outcome == Driven.COMPLETED else 1
+
+
+def _refuse_study_options(args: argparse.Namespace) -> None:
+    """``--resume`` continues the stored study as it is: an option that would define another is refused."""
+    given = [flag for dest, (flag, default) in args.study_options.items() if getattr(args, dest) != default]
+    if given:
+        raise CliError(f"--resume: takes the stored study as it is; drop {', '.join(given)}")
+
+
+def _resume_by_id(store: Any, study_id: int) -> tuple[int, str, int | None]:
+    """Queue study ``study_id`` again if paused; its id, name and evaluation budget.
+
+    Raises StudyNotFound (unknown id) or CliError (a finished study: nothing is left to run).
+    """
+    from hushtune.names import FINAL_STUDY_STATUSES, StudyStatus
+    from services.store import StoreError
+    from services.studies.service import get_study, resume_study
+
+    try:
+        with store.transaction(write=True) as s:
+            study = get_study(s, study_id)  # StudyNotFound: "study N not found", exit 2
+            if study.status in FINAL_STUDY_STATUSES:
+                raise CliError(
+                    f"--resume: study {study_id} is {study.status}; nothing is left to run "
+                    f"(`hushtune studies show {study_id}` prints its result)"
+                )
+            if study.status == StudyStatus.PAUSED:
+                resume_study(s, study_id)
+            return study.id, study.name, study.max_evaluations
+    except StoreError as exc:
+        raise CliError(str(exc)) from None
 
 
 def report_data(store: Any, study_id: int) -> dict[str, Any]:
@@ -271,6 +325,7 @@ def report_data(store: Any, study_id: int) -> dict[str, Any]:
         "algorithm": study.algorithm,
         "status": study.status,
         "stop_reason": study.stop_reason,
+        "error": study.error,
         "evaluations": progress.evaluations_done,
         "failed": progress.evaluations_failed,
         "active_seconds": round(progress.active_seconds, 3),
@@ -299,7 +354,8 @@ def _report(store: Any, study_id: int, args: argparse.Namespace, note: str | Non
     if note:
         print(note)
     print(
-        f"study {result['study_id']} {result['name']!r}: {result['status']} ({result['stop_reason']}), "
+        f"study {result['study_id']} {result['name']!r}: "
+        f"{status_text(result['status'], result['stop_reason'], result['error'])}, "
         f"{result['evaluations']} evaluations ({result['failed']} failed) in {result['active_seconds']:.1f} s"
     )
     if result["best_cost"] is None:

@@ -63,6 +63,7 @@ STUDY_LISTING_COLUMNS = (
     Study.algorithm,
     Study.status,
     Study.stop_reason,
+    Study.error,  # a failed study's reason, which every listing shows
     Study.owner_key_id,
     Study.campaign_id,
     Study.created_at,
