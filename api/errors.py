@@ -142,7 +142,9 @@ def _json_safe(value: Any) -> Any:
     return str(value)
 
 
-_UNION_TAGS = frozenset({"str", "int", "float", "bool", "none", "list", "dict", "tagged-union"})
+_UNION_TAGS = frozenset(
+    {"str", "int", "float", "bool", "none", "list", "dict", "tagged-union", "constrained-str"}
+)
 
 
 def field_errors(errors: Sequence[dict[str, Any]]) -> list[FieldError]:

@@ -1,4 +1,4 @@
-"""Gain vectors <-> named dicts at the API boundary (the store keeps plain 15-lists)."""
+"""Gain vectors -> named dicts at the API boundary (the store keeps plain 15-lists; ``services.gains``)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,3 @@ def to_named(gains: Sequence[float]) -> dict[str, float]:
         raise ValueError(f"gains: expected {len(GAIN_NAMES)} values, got {len(gains)}")
     return {n: float(v) for n, v in zip(GAIN_NAMES, gains, strict=True)}
 
-
-def to_vector(gains: dict[str, float]) -> list[float]:
-    """`{name: value}` (all 15 names) as a list in `GAIN_NAMES` order."""
-    return [float(gains[n]) for n in GAIN_NAMES]

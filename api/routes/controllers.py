@@ -8,10 +8,10 @@ from fastapi import APIRouter, Query, Response
 
 from api.deps import AuthFirstRoute, ControllerId, OwnedController, ReadKey, StoreDep, WriteKey
 from api.errors import NotFound
-from api.gains import to_vector
 from api.present.catalog import controller_public
 from api.schemas.controllers import ControllerCreate, ControllerPublic, ControllersPublic
 from services import catalog
+from services.gains import as_vector
 from services.store import queries
 
 router = APIRouter(prefix="/controllers", tags=["controllers"], route_class=AuthFirstRoute)
@@ -57,7 +57,7 @@ def create_controller(
             session,
             name=body.name,
             description=body.description,
-            gains=to_vector(body.gains),
+            gains=as_vector(body.gains),  # either form (the validator names a list)
             owner_key_id=principal.key_id,
         )
     response.headers["Location"] = f"/api/v1/controllers/{row.id}"

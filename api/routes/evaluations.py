@@ -25,6 +25,7 @@ from api.schemas.evaluations import (
 )
 from hushtune.limits import INT32_MAX
 from services.jobs import payload, queries
+from services.studies.spec import MissionWaypoints
 
 router = APIRouter(tags=["evaluations"], route_class=AuthFirstRoute)
 
@@ -50,7 +51,8 @@ def create_evaluation(
         view = queries.create_evaluation(
             session,
             controller_id,
-            mission=body.mission,
+            # The validator unwraps {"waypoints": [...]}; the model form is read the same for safety.
+            mission=body.mission.waypoints if isinstance(body.mission, MissionWaypoints) else body.mission,
             turbulence=body.turbulence,
             seeds=body.seeds,
             cost_weights=body.cost_weights,

@@ -21,17 +21,30 @@ def _gain(value: float) -> float:
 
 
 class ControllerCreate(BaseModel):
-    """A user's gain set: all 15 gains by name (see `hushtune.names.GAIN_NAMES`)."""
+    """A user's gain set: the 15 gains by name (`hushtune.names.GAIN_NAMES`), or 15 numbers in that order."""
 
     model_config = ConfigDict(extra="forbid")
 
     name: str = Field(min_length=1, max_length=200, pattern=r"^[A-Za-z0-9_.:-]+$")
     description: Description = ""
-    gains: dict[str, Annotated[float, AfterValidator(_gain)]]
+    gains: dict[str, Annotated[float, AfterValidator(_gain)]] | list[float] = Field(
+        description="{name: value} over hushtune.names.GAIN_NAMES, or the 15 numbers in that order."
+    )
+
+    @field_validator("gains", mode="before")
+    @classmethod
+    def _gain_list(cls, value: object) -> object:
+        # The list form becomes the named one, so both are checked (and named) by the same rules.
+        if isinstance(value, list):
+            if len(value) != len(GAIN_NAMES):
+                raise ValueError(f"need {len(GAIN_NAMES)} numbers in the order {', '.join(GAIN_NAMES)}")
+            return dict(zip(GAIN_NAMES, value, strict=True))
+        return value
 
     @field_validator("gains")
     @classmethod
-    def _gains(cls, value: dict[str, float]) -> dict[str, float]:
+    def _gains(cls, value: dict[str, float] | list[float]) -> dict[str, float]:
+        assert isinstance(value, dict)  # the list form was named by _gain_list
         missing = [n for n in GAIN_NAMES if n not in value]
         unknown = [n for n in value if n not in GAIN_NAMES]
         if unknown:

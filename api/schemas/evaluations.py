@@ -7,6 +7,7 @@ database (`services.jobs.payload`).
 from __future__ import annotations
 
 import datetime as dt
+from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
@@ -14,7 +15,15 @@ from api.schemas.common import Page, PublicModel
 from hushtune.limits import INT32_MAX
 from hushtune.names import EvaluationStatus
 from services.jobs.queries import MAX_SEEDS as MAX_EVALUATION_SEEDS
-from services.studies.spec import MAX_WAYPOINTS, CostWeights, MissionName, TurbulenceSpec, WaypointSpec
+from services.studies.spec import (
+    MAX_WAYPOINTS,
+    CostWeights,
+    MissionName,
+    MissionWaypoints,
+    TurbulenceSpec,
+    WaypointSpec,
+    mission_input,
+)
 
 
 class EvaluationCreate(BaseModel):
@@ -22,8 +31,9 @@ class EvaluationCreate(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    mission: MissionName | list[WaypointSpec] = Field(
-        default="unseen_test", description="A mission name (packaged or stored) or a list of waypoints."
+    mission: MissionName | list[WaypointSpec] | MissionWaypoints = Field(
+        default="unseen_test",
+        description='A mission name (packaged or stored), a list of waypoints, or {"waypoints": [...]}.',
     )
     turbulence: TurbulenceSpec = Field(default_factory=TurbulenceSpec)
     seeds: list[int] = Field(
@@ -33,6 +43,11 @@ class EvaluationCreate(BaseModel):
         description="Turbulence seeds; results are averaged over them.",
     )
     cost_weights: CostWeights | None = None
+
+    @field_validator("mission", mode="before")
+    @classmethod
+    def _mission_object(cls, value: Any) -> Any:
+        return mission_input(value)
 
     @field_validator("mission")
     @classmethod

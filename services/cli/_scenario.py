@@ -50,11 +50,13 @@ def mission_value(text_: str) -> Any:
     # a missing file is reported as such rather than as an unknown mission name.
     if not (text_.endswith(".json") or "/" in text_ or os.sep in text_):
         return text_
+    from services.studies.spec import mission_input
+
     data = read_json_file(text_, "--mission")
-    if isinstance(data, dict):
-        if "waypoints" not in data:
-            raise CliError(f'--mission: {text_} must hold a waypoint list or {{"waypoints": [...]}}')
-        data = data["waypoints"]
+    try:
+        data = mission_input(data)  # the StudySpec's own normalization: {"waypoints": [...]} -> list
+    except ValueError as exc:
+        raise CliError(f"--mission: {text_} {exc}") from None
     if isinstance(data, list):
         # [x, y, z] triples are the simulator's own file format; the spec takes {x, y, z} objects.
         data = [

@@ -4,7 +4,9 @@ Examples::
 
     hushtune evaluate --gains manual --mission training_composite
     hushtune evaluate --gains "[0.7,0.01,0.09, 0.7,0,0.1, 20,1,0.01, 1,0.01,0.01, 150,10,1]" --json
-    hushtune evaluate --gains best.json --mission my_mission.json --turbulence --seed 3
+    hushtune evaluate --gains best.json --mission examples/mission.json --turbulence --seed 3
+    hushtune evaluate --gains study:7 --mission unseen_test          # the study's best trial
+    hushtune tune --max-evals 40 --json | hushtune evaluate --gains - # what tune printed, from stdin
     hushtune evaluate --turbulence --turbulence-settings '{"w20_knots": 30}' --cost-weights '{"noise": 2}'
     hushtune evaluate --scenario-of study:7 --trial best      # the study's best, bit for bit
     hushtune evaluate --scenario-of study:7                   # its baseline (warm start, trial 0's seed)
@@ -22,14 +24,14 @@ from __future__ import annotations
 import argparse
 import json
 from contextlib import nullcontext
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from services.cli import CliError, _args
+from services.cli import CliError, _args, _gains
 from services.cli._common import add_db_argument, open_database, settings_for
 from services.cli._scenario import add_scenario_arguments, scenario_fields, scenario_given
+from services.gains import named
 
 _INDICATORS = (
     ("mission_time_s", "mission time", "s"),
@@ -67,8 +69,7 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser("evaluate", help="simulate a gain set on a scenario and print its cost terms",
                               description="Simulate one PID gain set on a scenario (paper Eq. 17 cost).")
     p.add_argument("--gains", default=None, type=_args.text(100_000),
-                   help="manual (default) | manual-damped | companion-gwo | controller:ID-or-NAME | "
-                        "a JSON file | '[15 numbers]'")
+                   help="manual (default) | " + _gains.SYNTAX.removeprefix("manual | "))
     add_scenario_arguments(p)
     p.add_argument("--seed", type=_args.seed, default=None,
                    help="turbulence seed (default 0); with --trial N, the study seed trial N's seed is "
@@ -98,42 +99,25 @@ def check_gains(data: Any, where: str) -> np.ndarray:
     return np.array(data, dtype=np.float64)
 
 
-def _parse_gains(text: str, store: Any = None) -> np.ndarray:
-    from sim.gains import GAIN_NAMES, GAIN_SET_NAMES, named_gains
+def _parse_gains(source: _gains.GainsSource, store: Any = None) -> np.ndarray:
+    """The gains ``--gains`` names (``services.cli._gains``), as a checked 15-vector."""
+    from sim.gains import GAIN_SET_NAMES, named_gains
 
-    if text in GAIN_SET_NAMES:
-        return named_gains(text)
-    stripped = text.strip()
-    if stripped.startswith("controller:"):
-        return _controller_gains(stripped.split(":", 1)[1], store)
-    if stripped.startswith("["):
-        data: Any = _args.parse_json(stripped, "--gains")
-    elif not Path(text).exists() and not text.endswith(".json") and "/" not in text:
-        raise CliError(f"--gains: {text!r} is neither a named set ({', '.join(GAIN_SET_NAMES)}), "
-                       "controller:ID, a JSON list, nor a .json file")
-    else:
-        data = _args.read_json_file(text, "--gains")
-        if isinstance(data, dict) and "gains" in data:
-            data = data["gains"]
-        if isinstance(data, dict):
-            missing = [n for n in GAIN_NAMES if n not in data]
-            if missing:
-                raise CliError(f"--gains: {text} lacks {', '.join(missing)}")
-            data = [data[n] for n in GAIN_NAMES]
-    return check_gains(data, "--gains")
+    if source.kind == "vector":
+        return check_gains(source.value, "--gains")
+    if source.kind == "name" and source.value in GAIN_SET_NAMES:
+        return named_gains(source.value)
+    if source.kind == "name":  # ziegler-nichols: the stored controller, else the procedure itself
+        if store is not None:
+            from services.catalog import ensure_ziegler_nichols
 
+            return check_gains(ensure_ziegler_nichols(store), "--gains ziegler-nichols")
+        from services.baseline.ziegler_nichols import ziegler_nichols
 
-def _controller_gains(ref: str, store: Any) -> np.ndarray:
-    from services.store import queries
-
+        return check_gains([float(g) for g in ziegler_nichols().gains], "--gains ziegler-nichols")
     if store is None:
-        raise CliError("--gains controller:...: needs the database (--db)")
-    key: int | str = int(ref) if ref.isascii() and ref.isdigit() and len(ref) <= 10 else ref
-    with store.transaction() as s:
-        row = queries.find_controller(s, key)
-        if row is None:
-            raise CliError(f"--gains: no controller {ref!r}")
-        return check_gains([float(g) for g in row.gains], f"--gains controller {ref}")
+        raise CliError(f"--gains {source.kind}:{source.value}: needs the database (--db)")
+    return check_gains(_gains.stored_gains(source, store, "--gains"), "--gains")
 
 
 def _stored(args: argparse.Namespace, store: Any) -> tuple[dict[str, Any], list[float], int, str]:
@@ -168,11 +152,6 @@ def _stored(args: argparse.Namespace, store: Any) -> tuple[dict[str, Any], list[
         return dict(study.scenario), [float(g) for g in gains], seed, f"study {study.id} baseline"
 
 
-def store_needed(args: argparse.Namespace) -> bool:
-    """Whether the options name a stored row (a controller) that only the database holds."""
-    return (args.gains or "").startswith("controller:")
-
-
 def resolve(args: argparse.Namespace) -> tuple[Any, np.ndarray, int, str]:
     """The ``Scenario``, gains and seed the options describe, and a label of where they came from."""
     from services.jobs.queries import evaluation_scenario
@@ -180,6 +159,8 @@ def resolve(args: argparse.Namespace) -> tuple[Any, np.ndarray, int, str]:
     from sim.missions import MISSION_NAMES
     from sim.params import Scenario
 
+    # Parsed first (and stdin read once), so a malformed --gains is said before any database use.
+    source = _gains.parse_source(args.gains or "manual", "--gains")
     store = None
     try:
         if args.scenario_of is not None:
@@ -188,10 +169,7 @@ def resolve(args: argparse.Namespace) -> tuple[Any, np.ndarray, int, str]:
                 raise CliError(f"--scenario-of: takes the study's scenario; drop {', '.join(mixed)}")
             store = open_database(settings_for(args).database_url)
             scenario_dict, stored_gains, seed, label = _stored(args, store)
-            if args.gains is None:
-                gains = check_gains(stored_gains, label)
-            else:
-                gains = _parse_gains(args.gains, store)
+            gains = check_gains(stored_gains, label) if args.gains is None else _parse_gains(source, store)
             if args.seed is not None:
                 seed, label = args.seed, f"{label}, seed {args.seed} given"
         else:
@@ -199,19 +177,22 @@ def resolve(args: argparse.Namespace) -> tuple[Any, np.ndarray, int, str]:
                 raise CliError("--trial: best needs --scenario-of study:ID")
             fields = scenario_fields(args)
             mission = fields["mission"]
-            needs_db = (isinstance(mission, str) and mission not in MISSION_NAMES) or store_needed(args)
+            # Ziegler-Nichols gains are read from the database when there is one (else computed).
+            zn = source.kind == "name" and source.value == "ziegler-nichols"
+            stored_mission = isinstance(mission, str) and mission not in MISSION_NAMES
+            needs_db = stored_mission or source.needs_database or zn
             if needs_db:
                 try:
                     store = open_database(settings_for(args).database_url)
                 except CliError:
-                    if args.db is not None or store_needed(args):
+                    if args.db is not None or source.needs_database:
                         raise
                     # No database to look a name up in: the name is then simply unknown (FieldError).
             with (store.transaction() if store is not None else nullcontext()) as session:
                 scenario_dict = evaluation_scenario(
                     session, mission, fields["turbulence"], fields.get("cost_weights")
                 )
-            gains = _parse_gains(args.gains or "manual", store)
+            gains = _parse_gains(source, store)
             seed = 0 if args.seed is None else args.seed
             label = "scenario from the options"
             if args.trial is not None:
@@ -241,10 +222,12 @@ def handler(args: argparse.Namespace) -> int:
     turbulence = bool(scenario.turbulence.enabled)
     if args.json:
         print(json.dumps({"mission": scenario.mission.name, "turbulence": turbulence, "seed": seed,
-                          "scenario_key": scenario.key(), **ev.to_dict()}, indent=1))
+                          "scenario_key": scenario.key(), "gains": named(gains.tolist()), **ev.to_dict()},
+                         indent=1))
         return 0
     turb = f"on (seed {seed})" if turbulence else "off"
     print(f"mission {scenario.mission.name}, turbulence {turb}, {label}")
+    print(f"gains {json.dumps(named(gains.tolist()))}")
     print(f"{'term':22s} {'raw':>14s} {'weighted':>10s}")
     for name, value in ev.terms.items():
         print(f"{name:22s} {ev.raw[name]:14.6g} {value:10.2f}")

@@ -100,7 +100,8 @@ def _show(args: argparse.Namespace) -> int:
                 print(f"{key:>16}: {value}")
         if row["best"]:
             print(f"{'best trial':>16}: #{row['best']['number']} cost {row['best']['cost']:.6g}")
-            print(f"{'best gains':>16}: " + ", ".join(f"{g:.6g}" for g in row["best"]["gains"]))
+            # JSON on one line: what `evaluate --gains` and `tune --warm-start` take back.
+            print(f"{'best gains':>16}: " + json.dumps(row["best"]["gains"]))
             base = row["baseline"]
             if base["baseline_note"]:
                 print(f"{'baseline':>16}: {base['baseline_note']}")

@@ -21,10 +21,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from services.cli import CliError, _args
+from services.cli import CliError, _args, _gains
 from services.cli._common import add_db_argument, open_database, settings_for
 from services.cli._scenario import add_scenario_arguments, scenario_fields
 from services.cli._signals import Shutdown, add_grace_argument, grace_seconds
+from services.gains import named
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -52,8 +53,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--warm-start",
         default="manual",
         type=_args.text(1000),
-        help="manual, manual-damped, companion-gwo, ziegler-nichols, controller:ID, 15 comma-separated gains "
-        "or none",
+        help="manual (default) | " + _gains.SYNTAX.removeprefix("manual | ") + " | none",
     )
     p.add_argument(
         "--box", default="bounded", choices=["bounded", "wide"], help="search box (default bounded)"
@@ -97,7 +97,7 @@ def build_spec(args: argparse.Namespace) -> Any:
             "algorithm": args.algorithm,
             "settings": _args.json_or_file(args.settings, "--settings") if args.settings else {},
             "search_box": args.box,
-            "warm_start": _warm_start(args.warm_start),
+            "warm_start": _warm_start(args),
             **scenario_fields(args),
             "budget": budget,
             "seed": args.seed,
@@ -122,7 +122,8 @@ def check_offline(spec: Any) -> None:
     if not isinstance(spec.mission, str) or spec.mission in MISSION_NAMES:
         build_scenario(spec)
     ws = spec.warm_start
-    stored = ws == "ziegler-nichols" or not (ws is None or isinstance(ws, str | list))  # a ControllerRef
+    # A ControllerRef or ziegler-nichols names a stored row.
+    stored = ws == "ziegler-nichols" or not (ws is None or isinstance(ws, str | list | dict))
     # A stored warm start is checked with the real gains by create_study; settings do not depend on it.
     check_optimizer(spec, None if stored else resolve_warm_start(spec))
 
@@ -133,22 +134,27 @@ def _default_name(args: argparse.Namespace) -> str:
     return f"{args.algorithm}-{mission}-{args.warm_start.replace(',', '_')[:40]}-seed{args.seed}"[:200]
 
 
-def _warm_start(text: str) -> Any:
-    if text.lower() in ("none", "null", ""):
+def _warm_start(args: argparse.Namespace) -> Any:
+    """The spec's ``warm_start`` from ``--warm-start`` (``services.cli._gains``, as ``evaluate --gains``).
+
+    ``study:ID`` is read here (its best trial's gains become the spec's 15 numbers); a named set
+    and ``controller:REF`` stay references that ``create_study`` resolves.
+    """
+    text = args.warm_start
+    if text.strip().lower() in ("none", "null"):
         return None
-    if text.startswith("controller:"):
-        ref = text.split(":", 1)[1]
-        if ref.isascii() and ref.isdigit():
-            if not 1 <= int(ref) <= _args.MAX_ROW_ID:
-                raise CliError(f"--warm-start: controller id must be in [1, {_args.MAX_ROW_ID}], got {ref}")
-            return {"controller": int(ref)}
-        return {"controller": ref}
-    if "," in text:
+    source = _gains.parse_source(text, "--warm-start")
+    if source.kind == "name":
+        return source.value
+    if source.kind == "controller":
+        return {"controller": source.value}
+    if source.kind == "study":
+        store = open_database(settings_for(args).database_url)
         try:
-            return [float(v) for v in text.split(",")]
-        except ValueError:
-            raise CliError("--warm-start: gains must be 15 comma-separated numbers") from None
-    return text
+            return _gains.stored_gains(source, store, "--warm-start")
+        finally:
+            store.dispose()
+    return source.value
 
 
 class _Bar:
@@ -277,7 +283,7 @@ def report_data(store: Any, study_id: int) -> dict[str, Any]:
         "evals_per_s": round(progress.evaluations_per_s or 0.0, 3),
         "best_cost": None if best is None else best.cost,
         "best_trial": None if best is None else best.trial_number,
-        "best_gains": None if best is None else best.gains,
+        "best_gains": None if best is None else named(best.gains),
         "best_terms": None if best is None else {n: terms[n].best for n in TERM_NAMES},
         "baseline": None if base is None else base.source,
         "baseline_seed": None if base is None else base.seed,
@@ -314,4 +320,5 @@ def _report(store: Any, study_id: int, args: argparse.Namespace, note: str | Non
         bs = "-" if b is None else f"{b:.4f}"
         vs = "-" if v is None else f"{v:.4f}"
         print(f"{name:<22}{bs:>22}{vs:>14}")
-    print("best gains: " + ", ".join(f"{g:.6g}" for g in result["best_gains"]))
+    # JSON on one line: what `evaluate --gains` and `tune --warm-start` take back, inline or in a file.
+    print("best gains: " + json.dumps(result["best_gains"]))

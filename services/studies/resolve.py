@@ -19,7 +19,7 @@ from sqlalchemy.orm import Session
 
 from hushtune.errors import FieldError
 from services.store import queries
-from services.studies.spec import StudySpec
+from services.studies.spec import MissionWaypoints, StudySpec
 
 _SET_ELSEWHERE = ("enabled", "seed_mode", "fixed_seed")
 """Turbulence fields a spec sets with ``turbulence.enabled`` and ``turbulence.seeding``."""
@@ -68,7 +68,9 @@ def build_scenario(spec: StudySpec, session: Session | None = None) -> dict[str,
                 )
             mission = sim_mission(row.waypoints, name=row.name, field="mission")
     else:
-        mission = sim_mission([w.model_dump() for w in spec.mission], name="custom", field="mission")
+        # The validator unwraps {"waypoints": [...]}; the model form is read the same for safety.
+        waypoints = spec.mission.waypoints if isinstance(spec.mission, MissionWaypoints) else spec.mission
+        mission = sim_mission([w.model_dump() for w in waypoints], name="custom", field="mission")
     turb_kwargs: dict[str, Any] = dict(spec.turbulence.settings)
     settable = [f.name for f in dataclasses.fields(TurbulenceSettings) if f.name not in _SET_ELSEWHERE]
     for key in turb_kwargs:
@@ -110,8 +112,10 @@ def resolve_warm_start(spec: StudySpec, session: Session | None = None) -> list[
     ws = spec.warm_start
     if ws is None:
         return None
-    if isinstance(ws, list):
-        return [float(g) for g in ws]
+    if isinstance(ws, list | dict):  # a {name: value} warm start is made a list by its validator
+        from services.gains import as_vector
+
+        return as_vector(ws, "warm_start")
     if isinstance(ws, str):
         if ws == "ziegler-nichols":
             row = queries.ziegler_nichols_controller(session) if session is not None else None

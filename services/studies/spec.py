@@ -12,8 +12,11 @@ Fields:
   or ``{"lower": [15], "upper": [15], "log": bool | [15]}``.
 - ``warm_start``: ``"manual"`` (default), ``"manual-damped"``, ``"companion-gwo"``,
   ``"ziegler-nichols"`` (the automated procedure, ``services.baseline``),
-  ``{"controller": id-or-name}`` (a stored controller), 15 numbers, or ``null``.
-- ``mission``: a mission name (packaged or stored) or a list of waypoints.
+  ``{"controller": id-or-name}`` (a stored controller), the 15 gains as ``{name: value}``
+  (``hushtune.names.GAIN_NAMES``; stored as the 15-list) or as 15 numbers, or ``null``.
+- ``mission``: a mission name (packaged or stored), a list of waypoints ``{x, y, z,
+  cruise_speed_m_s?}``, or ``{"waypoints": [...]}`` (the file ``POST /missions`` takes; stored as
+  the list).
 - ``turbulence``: ``{"enabled": bool, "seeding": "common" | "per_trial",
   "settings": {...}}`` (settings are ``sim.params.TurbulenceSettings`` fields).
 - ``cost_weights``: ``{term: weight}`` overrides of ``sim.params.CostWeights``.
@@ -35,7 +38,7 @@ NUL, lone surrogate or (in names) other control character, and each size has a d
 from __future__ import annotations
 
 import math
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, get_args
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
@@ -43,6 +46,7 @@ from hushtune.errors import FieldError
 from hushtune.limits import INT32_MAX, SEED_MAX, printable, text_problem
 from hushtune.names import (
     ALGORITHMS,
+    GAIN_NAMES,
     MAX_ALTITUDE_M,
     MAX_COORDINATE_M,
     MAX_CRUISE_SPEED_M_S,
@@ -193,6 +197,58 @@ class WaypointSpec(_Strict):
         return self
 
 
+MISSION_FORMS = 'a mission name, a list of waypoints {x, y, z, cruise_speed_m_s} or {"waypoints": [...]}'
+
+
+class MissionWaypoints(_Strict):
+    """A mission file's object form: its waypoints (a name and description, if any, are ignored)."""
+
+    waypoints: list[WaypointSpec]
+    name: str | None = None
+    description: str | None = None
+
+
+def mission_input(value: Any) -> Any:
+    """The one mission format, normalized: ``{"waypoints": [...]}`` becomes its waypoint list.
+
+    So the file a user stores with ``POST /missions`` (name, description, waypoints) is also a
+    mission of ``StudySpec``, ``evaluate --mission`` and ``tune --mission``. Other values pass
+    through for the field's own validation.
+    """
+    if isinstance(value, dict):
+        extra = [str(k) for k in value if k not in MissionWaypoints.model_fields]
+        if "waypoints" not in value or extra:
+            raise ValueError(
+                f"must be {MISSION_FORMS}"
+                + (f" (unknown key {printable(extra[0])[:40]!r})" if extra else "")
+            )
+        return value["waypoints"]
+    return value
+
+
+GainName = Literal[
+    "kp_pos", "ki_pos", "kd_pos", "kp_alt", "ki_alt", "kd_alt", "kp_att", "ki_att", "kd_att",
+    "kp_hsp", "ki_hsp", "kd_hsp", "kp_vsp", "ki_vsp", "kd_vsp",
+]  # fmt: skip
+"""A gain's name, spelled out for the schema (``hushtune.names.GAIN_NAMES``, checked below)."""
+assert get_args(GainName) == GAIN_NAMES
+
+
+def warm_start_input(value: Any) -> Any:
+    """A warm start given as ``{gain name: value}`` (all 15) becomes its 15-list; else unchanged."""
+    from services.gains import as_vector
+
+    if isinstance(value, dict) and "controller" not in value:
+        try:
+            return as_vector(value, "warm_start")
+        except FieldError as exc:
+            where = exc.field.removeprefix("warm_start").lstrip(".")
+            raise ValueError(
+                f"{where + ': ' if where else ''}{exc.reason}" + ('' if where else ' (or {"controller": id})')
+            ) from None
+    return value
+
+
 class TurbulenceSpec(_Strict):
     """Dryden turbulence: on/off, its settings, and how trial seeds are chosen.
 
@@ -233,8 +289,15 @@ class StudySpec(_Strict):
     algorithm: str
     settings: dict[Key, SettingValue] = Field(default_factory=dict, max_length=MAX_SETTINGS_ITEMS)
     search_box: Literal["bounded", "wide"] | SearchBox = "bounded"
-    warm_start: str | ControllerRef | list[float] | None = "manual"
-    mission: MissionName | list[WaypointSpec] = "training_composite"
+    warm_start: str | ControllerRef | list[float] | dict[GainName, float] | None = Field(
+        "manual",
+        description="A named set, {\"controller\": id-or-name}, the 15 gains as {name: value} "
+        "(hushtune.names.GAIN_NAMES) or as 15 numbers in that order, or null.",
+    )
+    mission: MissionName | list[WaypointSpec] | MissionWaypoints = Field(
+        "training_composite",
+        description='A mission name (packaged or stored), a list of waypoints, or {"waypoints": [...]}.',
+    )
     turbulence: TurbulenceSpec = Field(default_factory=TurbulenceSpec)
     cost_weights: CostWeights | None = None
     budget: Budget
@@ -250,13 +313,23 @@ class StudySpec(_Strict):
             raise ValueError(f"unknown algorithm {value!r}; choose one of {', '.join(ALGORITHMS)}")
         return value
 
+    @field_validator("warm_start", mode="before")
+    @classmethod
+    def _named_warm_start(cls, value: Any) -> Any:
+        return warm_start_input(value)
+
+    @field_validator("mission", mode="before")
+    @classmethod
+    def _mission_object(cls, value: Any) -> Any:
+        return mission_input(value)
+
     @field_validator("warm_start")
     @classmethod
     def _check_warm_start(cls, value: Any) -> Any:
         if isinstance(value, str) and value not in NAMED_WARM_STARTS:
             raise ValueError(
                 f"unknown warm start {value!r}; use one of {', '.join(NAMED_WARM_STARTS)}, "
-                f'{{"controller": id}}, {N_GAINS} numbers or null'
+                f'{{"controller": id}}, {{gain name: value}}, {N_GAINS} numbers or null'
             )
         if isinstance(value, list):
             if len(value) != N_GAINS:
@@ -300,10 +373,10 @@ class StudySpec(_Strict):
         return {"lower": self.search_box.lower, "upper": self.search_box.upper, "log": self.search_box.log}
 
 
-_UNION_MODELS = {"ControllerRef", "SearchBox", "WaypointSpec"}
+_UNION_MODELS = {"ControllerRef", "SearchBox", "WaypointSpec", "MissionWaypoints"}
 # Tags pydantic adds to a path for the member of a union that failed (``warm_start.ControllerRef.
 # controller.int``); a path names the field itself.
-_UNION_TAGS = frozenset({"str", "int", "float", "bool", "none", "list", "dict"})
+_UNION_TAGS = frozenset({"str", "int", "float", "bool", "none", "list", "dict", "constrained-str"})
 
 
 def _path_part(part: Any) -> bool:
@@ -312,8 +385,8 @@ def _path_part(part: Any) -> bool:
 
 
 _TYPE_HINTS = {
-    "mission": "must be a mission name or a list of waypoints {x, y, z, cruise_speed_m_s}",
-    "warm_start": f'must be a name, {{"controller": id}}, {N_GAINS} numbers or null',
+    "mission": f"must be {MISSION_FORMS}",
+    "warm_start": f'must be a name, {{"controller": id}}, {{gain name: value}}, {N_GAINS} numbers or null',
     "search_box": 'must be "bounded", "wide" or {"lower": [...], "upper": [...]}',
 }
 
