@@ -155,8 +155,17 @@ def _forms(tmp_path: Path) -> dict[str, tuple[str, str | None]]:
 
 
 FORMS = [
-    "inline object", "inline list", "comma list", "file object", "file list", "file of gains key",
-    "tune --json", "studies show --json", "evaluate --json", "stdin object", "stdin tune --json",
+    "inline object",
+    "inline list",
+    "comma list",
+    "file object",
+    "file list",
+    "file of gains key",
+    "tune --json",
+    "studies show --json",
+    "evaluate --json",
+    "stdin object",
+    "stdin tune --json",
 ]
 
 
@@ -355,3 +364,18 @@ def test_bad_forms_are_422_naming_the_field(
     assert r.status_code == 422, r.text
     fields = r.json()["error"]["fields"]
     assert fields[0]["field"] == field and says in fields[0]["reason"], fields
+
+
+@pytest.mark.parametrize("mission", [HOP, {"waypoints": HOP}], ids=["list", "waypoints object"])
+def test_post_evaluations_takes_both_mission_forms(
+    client: TestClient, keys: Keys, store: Store, mission: Any
+) -> None:
+    from services.store.models import ControllerEvaluation
+
+    r = client.post(f"{API}/controllers/1/evaluations", json={"mission": mission}, headers=keys.owner)
+    assert r.status_code == 202, r.text
+    with store.transaction() as s:
+        row = s.get(ControllerEvaluation, r.json()["id"])
+        assert row is not None
+        wps = row.scenario["mission"]["waypoints"]
+    assert [(w["x"], w["y"], w["z"]) for w in wps] == [(w["x"], w["y"], w["z"]) for w in HOP]
