@@ -132,6 +132,7 @@ def run_demo() -> int:
             f"  hushtune studies list\n"
             f"  hushtune studies show {study_id}\n"
             f"  hushtune evaluate --scenario-of study:{study_id} --trial best   # fly its best again\n"
+            f"  hushtune evaluate --gains study:{study_id} --mission unseen_test   # on an unseen mission\n"
             f"  hushtune serve            # then open http://{api.host}:{api.port}/dashboard"
         )
     return code
