@@ -9,6 +9,8 @@ STAMP  := $(VENV)/.installed-stamp
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[dev]'
+	@# the simulator's numba compile (about a minute, once; says so when it runs), not in the first study
+	$(PY) -m sim.compile
 	@touch $(STAMP)
 
 setup: $(STAMP)

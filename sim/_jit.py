@@ -22,12 +22,8 @@ Notes:
 
 from __future__ import annotations
 
-import hashlib
-import importlib.util
 import pickle
-from collections.abc import Callable, Iterable
-from functools import cache
-from pathlib import Path
+from collections.abc import Callable
 from typing import Any, Literal, TypeVar, cast, overload
 
 import numba as nb
@@ -40,32 +36,10 @@ from numba.core.caching import (
 )
 from numba.core.dispatcher import Dispatcher
 
+from sim._digest import source_digest, source_roots, tree_digest
+
 _F = TypeVar("_F", bound=Callable[..., Any])
-
-
-def tree_digest(roots: Iterable[Path]) -> str:
-    """sha256 over the relative path and bytes of every ``.py`` file under ``roots``, in sorted order."""
-    h = hashlib.sha256()
-    for root in roots:
-        for path in sorted(root.rglob("*.py")):
-            h.update(f"{root.name}/{path.relative_to(root).as_posix()}\0".encode())
-            h.update(path.read_bytes())
-            h.update(b"\0")
-    return h.hexdigest()
-
-
-def source_roots() -> tuple[Path, ...]:
-    """The package directories whose sources compiled sim code can depend on: sim/ and hushtune/."""
-    spec = importlib.util.find_spec("hushtune")
-    if spec is None or spec.origin is None:
-        raise ImportError("hushtune is not importable; sim depends on its shared names")
-    return Path(__file__).resolve().parent, Path(spec.origin).resolve().parent
-
-
-@cache
-def source_digest() -> str:
-    """The digest of :func:`source_roots`, computed once per process (at the first decoration)."""
-    return tree_digest(source_roots())
+__all__ = ["njit", "source_digest", "source_roots", "tree_digest"]
 
 
 class _TreeStamp:

@@ -104,3 +104,17 @@ def open_database(url: str, *, create_if_blank: bool = False) -> Store:
         raise CliError(str(exc)) from None
     except ValueError as exc:
         raise CliError(str(exc)) from None
+
+
+def announce_compile(settings: Settings | None = None) -> None:
+    """Say on stderr that the simulator is about to be compiled, when its cache is cold.
+
+    Cheap (no numba import). With ``settings`` naming the Celery executor nothing compiles in
+    this process or its pool, so nothing is said.
+    """
+    if settings is not None and settings.executor != "local":
+        return
+    from sim.compile import announce_compile as announce
+
+    announce()
+

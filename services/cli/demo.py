@@ -48,6 +48,10 @@ def run_demo() -> int:
     for suffix in ("", "-wal", "-shm"):
         Path(f"{db_path}{suffix}").unlink(missing_ok=True)
     print("hushtune demo: GWO on training_composite, warm start = manual gains, embedded SQLite + local pool")
+    from sim.compile import ALL_KERNELS, announce_compile, compile_all
+
+    if announce_compile(ALL_KERNELS):
+        compile_all()  # here, once, in one process: the rotor report and the study's pool then load it
     _rotor_summary()
     raw = os.environ.get("HUSHTUNE_DEMO_EVALS", str(DEMO_EVALUATIONS))
     if not (raw.strip().isascii() and raw.strip().isdigit() and 1 <= int(raw) <= 1_000_000):

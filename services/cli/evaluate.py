@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from services.cli import CliError, _args
-from services.cli._common import add_db_argument, open_database, settings_for
+from services.cli._common import add_db_argument, announce_compile, open_database, settings_for
 from services.cli._scenario import add_scenario_arguments, scenario_fields, scenario_given
 
 _INDICATORS = (
@@ -234,6 +234,7 @@ def handler(args: argparse.Namespace) -> int:
     from sim.engine import evaluate
 
     scenario, gains, seed, label = resolve(args)
+    announce_compile()
     try:
         ev = evaluate(gains[None, :], scenario, np.array([seed]))[0]
     except (FileNotFoundError, ImportError) as exc:

@@ -15,7 +15,7 @@ import argparse
 import logging
 
 from services.cli import _args
-from services.cli._common import add_db_argument, open_database, settings_for
+from services.cli._common import add_db_argument, announce_compile, open_database, settings_for
 from services.cli._signals import Shutdown, add_grace_argument, grace_seconds
 
 
@@ -55,6 +55,7 @@ def handle(args: argparse.Namespace) -> int:
     settings = settings_for(args, executor=args.executor, broker_url=args.broker, chunk_size=args.chunk_size)
     grace = grace_seconds(args)
     store = open_database(settings.database_url)
+    announce_compile(settings)
     executor = make_executor(settings, workers=args.workers)
     flights = FlightDispatcher(
         store,

@@ -119,10 +119,12 @@ def handle(args: argparse.Namespace) -> int:
     log = logging.getLogger("hushtune.serve")
     scheduler = executor = thread = None
     if embedded:
+        from services.cli._common import announce_compile
         from services.executors import make_executor
         from services.jobs import FlightDispatcher
         from services.studies.scheduler import Scheduler
 
+        announce_compile(settings)
         executor = make_executor(settings, workers=args.workers)
         flights = FlightDispatcher(
             store,

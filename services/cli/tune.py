@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from services.cli import CliError, _args
-from services.cli._common import add_db_argument, open_database, settings_for
+from services.cli._common import add_db_argument, announce_compile, open_database, settings_for
 from services.cli._scenario import add_scenario_arguments, scenario_fields
 from services.cli._signals import Shutdown, add_grace_argument, grace_seconds
 
@@ -204,6 +204,7 @@ def handle(args: argparse.Namespace) -> int:
         return 0 if status == StudyStatus.COMPLETED else 1
     if resumed and not args.json:
         print(f"resuming study {study_id} ({spec.name})", file=sys.stderr)
+    announce_compile(settings)
     executor = make_executor(settings, workers=args.workers)
     bar = _Bar(spec.budget.max_evaluations, enabled=not (args.json or args.no_progress))
     scheduler = Scheduler(

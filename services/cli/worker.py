@@ -70,8 +70,10 @@ def handle(args: argparse.Namespace) -> int:
     grace = grace_seconds(args)
     if args.broker:
         os.environ["HUSHTUNE_BROKER_URL"] = args.broker
+    from sim.compile import announce_compile
     from worker.evaluate import pin_threads
 
+    announce_compile()  # the pool processes compile on their first task when the cache is cold
     pin_threads(1)  # before numba loads: every pool process inherits one thread each
     from worker.app import QUEUE, make_app
 

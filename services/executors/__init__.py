@@ -6,9 +6,13 @@ contract in ``services.executors.base`` and return identical results.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from services.executors.base import EVALUATION, FLIGHT, Executor, Item, Outcome
 from services.executors.source import WorkSource
-from services.settings import Settings
+
+if TYPE_CHECKING:  # not imported at run time: every local pool process imports this package
+    from services.settings import Settings
 
 
 def make_executor(settings: Settings, *, workers: int | None = None) -> Executor:

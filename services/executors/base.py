@@ -169,6 +169,16 @@ class Executor(ABC):
     def outstanding(self) -> int:
         """Number of tasks submitted and not yet reported or forgotten."""
 
+    @property
+    def ready(self) -> bool:
+        """Whether the simulator is loaded where tasks run (a local pool's warm-up is over).
+
+        The scheduler waits for it before it acquires a study, so loading (or, with a cold
+        cache, compiling) the simulator never counts as a study's active time. Remote workers
+        load theirs at their own start: True.
+        """
+        return True
+
     def close(self) -> None:  # noqa: B027 - optional hook
         """Forget every task and release processes and connections."""
 

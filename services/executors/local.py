@@ -70,15 +70,9 @@ def _init_worker(parent_pid: int | None = None, deathsig: bool = False) -> None:
 
 def _warm() -> None:
     """Fly one short hover so the rotor table and compiled kernels are loaded before real work."""
-    import numpy as np
+    from sim.compile import fly_hover
 
-    from sim.engine import evaluate
-    from sim.gains import named_gains
-    from sim.missions import Mission
-    from sim.params import Scenario
-
-    scen = Scenario.default().replace(mission=Mission.from_waypoints([{"x": 0.0, "y": 0.0, "z": 2.0}]))
-    evaluate(named_gains("manual")[None, :], scen, np.zeros(1, dtype=np.int64))
+    fly_hover()
 
 
 def _run_chunk(
@@ -108,6 +102,7 @@ class LocalExecutor(Executor):
         super().__init__(chunk_size, parallelism=self.workers, taper=taper)
         self._pool: ProcessPoolExecutor | None = None
         self._futures: dict[Future[Any], tuple[str, list[str]]] = {}
+        self._warming: list[Future[Any]] = []
         if eager:
             # Start the processes now: they load the simulator while the caller is still
             # importing optimizers and opening the database.
@@ -122,9 +117,18 @@ class LocalExecutor(Executor):
             self._pool = ProcessPoolExecutor(
                 self.workers, mp_context=ctx, initializer=_init_worker, initargs=(os.getpid(), deathsig)
             )
-            for _ in range(self.workers):
-                self._pool.submit(_warm)  # not tracked: its outcome is never reported
+            # Not tracked as tasks (their outcome is never reported); ``ready`` waits for them.
+            self._warming = [self._pool.submit(_warm) for _ in range(self.workers)]
         return self._pool
+
+    @property
+    def ready(self) -> bool:
+        """True once every warm-up hover has flown (or failed: the chunks then report why).
+
+        Starts the pool if it has not started yet.
+        """
+        self._ensure_pool()
+        return all(f.done() for f in self._warming)
 
     def submit(
         self,

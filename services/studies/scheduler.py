@@ -284,6 +284,8 @@ class Scheduler:
                 return Driven.LOST_LEASE
 
     def _drive(self, study_id: int) -> Driven:
+        if not self._wait_ready():
+            return Driven.STOPPED
         with self.store.transaction(write=True) as s:
             if not leases.acquire(s, study_id, self.name, self.lease_ttl_s):
                 return Driven.NOT_ACQUIRED
@@ -311,6 +313,17 @@ class Scheduler:
                 return Driven.FAILED
             if outcome is not None:
                 return outcome
+
+    def _wait_ready(self) -> bool:
+        """Serve the sources until the executor has loaded the simulator; False if stopped meanwhile.
+
+        Before the lease, so neither the pool's warm-up nor a cold cache's compile (a minute)
+        is counted as the study's active time, and no lease needs renewing through it.
+        """
+        while not self.executor.ready:
+            if self.shared.idle(0.1):
+                return False
+        return True
 
     def _fail_study(self, ctx: _Ctx, error: str) -> None:
         self.shared.forget_own()

@@ -36,7 +36,6 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from scipy.optimize import brentq
 
 from sim.rotor._bemt_kernel import bemt_forces_kernel, empty_outputs
 from sim.rotor._types import Forces, Operand
@@ -210,6 +209,9 @@ class BemtRotor:
         Raises:
             ValueError: if thrust does not change sign for 0 < J < 5.
         """
+        # Imported here, not at the top: scipy.optimize costs every pool process 0.7 s at start.
+        from scipy.optimize import brentq
+
         n, d = rpm / 60.0, self.geometry.diameter
 
         def thrust(j: float) -> float:

@@ -16,7 +16,6 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 from sim._jit import njit
 from sim.interp import lerp, wrapped_cell
@@ -91,6 +90,8 @@ def read_aerodyn(path: Path | str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def resample_polar(alpha_deg: np.ndarray, cl: np.ndarray, cd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """PCHIP-resample one polar onto the uniform grid -180..180 deg step 0.1 deg."""
+    from scipy.interpolate import PchipInterpolator  # here: the simulator's pool processes never need scipy
+
     grid = np.linspace(-180.0, 180.0, round(360.0 / _STEP_DEG) + 1)
     return PchipInterpolator(alpha_deg, cl)(grid), PchipInterpolator(alpha_deg, cd)(grid)
 
