@@ -110,6 +110,10 @@ def run_demo() -> int:
         f"hushtune demo: GWO on training_composite, warm start = manual gains, "
         f"study {name!r} in {url} (executor {settings.executor})"
     )
+    from sim.compile import ALL_KERNELS, announce_compile, compile_all
+
+    if announce_compile(ALL_KERNELS):
+        compile_all()  # here, once, in one process: the rotor report and the study's pool then load it
     _rotor_summary()
     started = time.perf_counter()
     code = cli_main(

@@ -22,7 +22,13 @@ from pathlib import Path
 from typing import Any
 
 from services.cli import CliError, _args, _gains
-from services.cli._common import add_db_argument, open_database, settings_for, status_text
+from services.cli._common import (
+    add_db_argument,
+    announce_compile,
+    open_database,
+    settings_for,
+    status_text,
+)
 from services.cli._scenario import add_scenario_arguments, scenario_fields
 from services.cli._signals import Shutdown, add_grace_argument, grace_seconds
 from services.gains import named
@@ -229,6 +235,7 @@ def handle(args: argparse.Namespace) -> int:
         name, total = spec.name, spec.budget.max_evaluations
     if resumed and not args.json:
         print(f"resuming study {study_id} ({name})", file=sys.stderr)
+    announce_compile(settings)
     executor = make_executor(settings, workers=args.workers)
     bar = _Bar(total, enabled=not (args.json or args.no_progress))
     scheduler = Scheduler(
