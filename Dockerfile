@@ -5,6 +5,7 @@ ENV PYTHONDONTWRITEBYTECODE=1 PYTHONUNBUFFERED=1 \
     NUMBA_CACHE_DIR=/tmp/numba-cache
 WORKDIR /app
 COPY pyproject.toml README.md ./
+COPY hushtune ./hushtune
 COPY sim ./sim
 COPY services ./services
 COPY worker ./worker
@@ -13,4 +14,6 @@ COPY migrations ./migrations
 RUN pip install --no-cache-dir --extra-index-url https://download.pytorch.org/whl/cpu . \
     && useradd --create-home hushtune
 USER hushtune
+# Compile the simulator into the image (NUMBA_CACHE_DIR), so no container compiles at start.
+RUN python -m sim.compile
 CMD ["hushtune", "--help"]

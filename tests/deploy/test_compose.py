@@ -35,3 +35,18 @@ def test_docker_compose_config_when_available() -> None:
         pytest.skip("docker client without the compose plugin")
     out = subprocess.run(["docker", "compose", "config", "--quiet"], cwd=ROOT, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
+
+
+def test_the_image_copies_every_package_the_project_installs() -> None:
+    # `pip install .` in the image builds from what was copied; a package left out installs nothing
+    # and every process of the image fails at its first import of it.
+    import tomllib
+
+    include = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]["find"]
+    packages = {p.rstrip("*") for p in include["include"]}
+    copied = {
+        line.split()[1].rstrip("/")
+        for line in (ROOT / "Dockerfile").read_text().splitlines()
+        if line.startswith("COPY ")
+    }
+    assert packages <= copied, f"not copied into the image: {sorted(packages - copied)}"
