@@ -11,6 +11,7 @@ import pytest
 from services.executors.local import LocalExecutor
 from services.store import Store
 from services.store.testing import fresh_postgres_url, migrated_store, postgres_available
+from tests.browser import chromium, page  # noqa: F401 - fixtures of the browser tests
 
 #: The Redis database the Celery tests use and flush; HUSHTUNE_TEST_REDIS_DB lets two checkouts
 #: run their suites at once without flushing each other's queues.
