@@ -186,7 +186,7 @@ def test_serve_sigterm_releases_the_lease_and_hands_flights_back(
     cid = add_controller(store)
     with store.transaction(write=True) as s:
         mission = [WaypointSpec(**w) for w in (HOP[0], {"x": 30.0, "y": 0.0, "z": 5.0})]
-        eid = job_queries.create_evaluation(s, cid, mission=mission, seeds=[1, 2, 3, 4]).id
+        eid = job_queries.create_evaluation(s, cid, mission=mission, seeds=list(range(1, 9))).id
     log = tmp_path / "serve.log"
     proc = hushtune("serve", "--db", url, "--port", str(_free_port()), "--workers", "2", env=_env(), log=log)
 
@@ -195,9 +195,12 @@ def test_serve_sigterm_releases_the_lease_and_hands_flights_back(
             return len(list(s.scalars(select(Flight.id).where(Flight.status == "running"))))
 
     try:
-        assert wait_for(lambda: flights_running() > 0 and _study(store, sid).n_done >= 6, 120, 0.05), (
-            log.read_text()[-2000:]
-        )
+        # The scheduler flies queued flights while its pool warms up, then leases the study: stop
+        # it while both are in hand (the study leased, flights still running).
+        def in_hand() -> bool:
+            return flights_running() > 0 and _study(store, sid).lease_owner is not None
+
+        assert wait_for(in_hand, 120, 0.05), log.read_text()[-2000:]
         tree = descendants(proc.pid)
         rc, took = sigterm_and_time(proc)
     finally:
