@@ -23,7 +23,9 @@ Afterwards the best controller of each run flies ``unseen_test`` (no turbulence;
 with turbulence seed 0): cost decomposition next to the manual baseline (Table 6; the change is
 printed as (optimized - baseline) / baseline, so reductions are negative as in the paper's table)
 and the Table 7 indicators (mean SPL at the receivers, mean source SWL, mean electrical power) from
-``simulate_trace`` + ``ground_noise_map``. Table 5: seconds of simulation per evaluation and the
+``simulate_trace`` + ``ground_noise_map``. The tables are built and printed by
+``services.studies.paper_tables`` (as ``hushtune reproduce``, which runs the same cases as a
+campaign through the study service). Table 5: seconds of simulation per evaluation and the
 optimizer overhead = time in ask + tell / time in simulation.
 """
 
@@ -42,17 +44,14 @@ from typing import Any
 
 import numpy as np
 
+from services.studies.paper_tables import build_tables, format_tables, unseen_report
+
 OUT = Path(__file__).resolve().parent / "results"
 BATCH = 30
 PROCESSES = 2
 DEFAULT_ALGORITHMS = ("gwo", "pso", "ga", "cmaes", "bo", "random", "sac", "td3")
 DEFAULT_EVALS = {"gwo": 1500, "pso": 1500, "ga": 1500, "cmaes": 1500, "random": 1500,
                  "bo": 300, "sac": 600, "td3": 600}
-TABLE6_TERMS = ("mission_time", "attitude_oscillation", "overshoot", "power", "noise")
-#: Paper Table 5 "algorithm overhead [%]" as printed (not in gains_and_bounds.json). GWO..TD3 equal
-#: s_per_iteration / 15 s - 1; BO's printed 102.6 % does not (34.39 / 15 - 1 = 129.3 %).
-PAPER_TABLE5_OVERHEAD_PCT = {"GWO": 13.6, "PSO": 15.8, "GA": 17.7, "SAC": 19.6, "TD3": 50.4, "BO": 102.6}
-CASE_LABEL = {2: "case 2 (bounded, warm, calm)", 3: "case 3 (bounded, warm, Dryden, common seed)"}
 
 
 # ----------------------------------------------------------------------------- scenarios
@@ -207,111 +206,34 @@ def run_one(algo: str, case: int, budget: int, seed: int, evaluator: Evaluator) 
             "curve": curve}
 
 
-# ----------------------------------------------------------------------------- unseen mission
+# ----------------------------------------------------------------------------- tables
 
-def unseen_report(gains: np.ndarray, turbulence: bool) -> dict[str, Any]:
-    """Cost terms and Table 7 indicators of one controller on ``unseen_test`` (seed 0)."""
-    from sim.acoustics.noise_map import ground_noise_map
-    from sim.engine import simulate_trace
-    from sim.params import Scenario
-    sc = Scenario.default("unseen_test", turbulence=turbulence)
-    tr = simulate_trace(gains, sc, 0)
-    nm = ground_noise_map(tr, sc.noise)
-    ev = tr.evaluation
-    return {"turbulence": turbulence, "seed": 0, "cost": ev.cost, "terms": ev.terms,
-            "metrics": ev.metrics, "abort_reason": ev.abort_reason,
-            "mean_spl_db": float(nm.mean_spl_db), "mean_spl_dba": float(nm.mean_spl_dba),
-            "mean_swl_db": float(nm.mean_swl_db), "mean_power_w": float(ev.metrics["mean_power_w"])}
-
-
-# ----------------------------------------------------------------------------- printing
-
-def _pct(new: float, old: float) -> str:
-    return f"{100.0 * (new - old) / old:+.1f}%" if old else "n/a"
+def table_input(res: dict[str, Any]) -> dict[str, Any]:
+    """This benchmark's results in the form ``services.studies.paper_tables.build_tables`` takes."""
+    runs = {
+        c: {a: {"best_cost": r["best_cost"], "evaluations": r["n_evaluations"], "failed": r["n_aborted"],
+                "wall_seconds": r["wall_seconds"],
+                "seconds_per_evaluation": r["wall_seconds"] / r["n_evaluations"],
+                "simulation_seconds_per_evaluation": r["seconds_per_evaluation"],
+                "overhead_pct": r["optimizer_overhead_pct"], "unseen": r["unseen"]}
+            for a, r in by_algo.items()}
+        for c, by_algo in res["runs"].items()
+    }
+    manual = {c: {"train_cost": m["train_cost"], "unseen": m["unseen"]} for c, m in res["manual"].items()}
+    return {"cases": res["config"]["cases"], "algorithms": res["config"]["algorithms"],
+            "manual": manual, "runs": runs}
 
 
 def print_tables(res: dict[str, Any]) -> None:
-    paper = res["paper"]
-    cases = res["config"]["cases"]
-    algos = res["config"]["algorithms"]
-    runs = res["runs"]
-    print("\nTable 4-like: best training cost (training_composite); paper value in brackets; "
-          "unseen_test cost of the same gains (calm / turbulent seed 0)")
-    def num(v: float | None, fmt: str = "8.1f") -> str:
-        return format(v, fmt) if v is not None else f"{'-':>8s}"
-
-    head = f"{'algo':7s} {'evals':>5s}"
-    for c in cases:
-        head += f" | c{c} train  [paper]   unseen" + ("  unseenT" if c == 3 else "")
-    print(head)
-    for a in algos:
-        line = f"{a:7s} {res['config']['evals'][a]:5d}"
-        for c in cases:
-            r = runs[str(c)][a]
-            line += (f" | {r['best_cost']:8.1f} {num(paper['table4_best_cost'][str(c)].get(a.upper()))}"
-                     f" {r['unseen']['calm']['cost']:8.1f}")
-            if c == 3:
-                line += f" {r['unseen']['turbulent']['cost']:8.1f}"
-        print(line)
-    line = f"{'manual':7s} {1:5d}"
-    for c in cases:
-        b = res["manual"][str(c)]
-        line += f" | {b['train_cost']:8.1f} {218.2:8.1f} {b['unseen']['calm']['cost']:8.1f}"
-        if c == 3:
-            line += f" {b['unseen']['turbulent']['cost']:8.1f}"
-    print(line)
-    for c in cases:
-        for a in algos:
-            r = runs[str(c)][a]
+    print()
+    print(format_tables(build_tables(table_input(res))))
+    for c in res["config"]["cases"]:
+        for a in res["config"]["algorithms"]:
+            r = res["runs"][str(c)][a]
             if not r["improves_on_manual"]:
-                print(f"  NOTE: {a} did not improve on the manual baseline in case {c} "
-                      f"({r['best_cost']:.2f} >= {res['manual'][str(c)]['train_cost']:.2f}; its best own "
-                      f"candidate cost {r['best_cost_excluding_warm_start']:.2f}, "
-                      f"{r['n_aborted']}/{r['n_evaluations']} runs aborted)")
-
-    t5 = paper["table5_seconds_per_iteration"]
-    print(f"\nTable 5-like: simulation s/evaluation and optimizer overhead (ask+tell / simulation); "
-          f"paper: s/iteration with a {t5['single_simulation']} s simulation")
-    print(f"{'algo':7s} {'case':>4s} {'s/eval':>8s} {'ms/eval opt':>11s} {'overhead':>9s} {'wall s':>7s}"
-          f" {'aborted':>7s} | {'paper s/it':>10s} {'paper ovh':>9s}")
-    for c in cases:
-        for a in algos:
-            r = runs[str(c)][a]
-            p = t5.get(a.upper())
-            pov = f"{PAPER_TABLE5_OVERHEAD_PCT[a.upper()]:.1f}%" if p else "-"
-            print(f"{a:7s} {c:4d} {r['seconds_per_evaluation']:8.4f} "
-                  f"{1e3 * r['optimizer_seconds'] / r['n_evaluations']:11.3f} "
-                  f"{r['optimizer_overhead_pct']:8.2f}% {r['wall_seconds']:7.1f} {r['n_aborted']:7d} | "
-                  f"{num(p, '10.2f'):>10s} {pov:>9s}")
-
-    t6 = paper["table6_unseen_mission_cost_terms"]
-    t7 = paper["table7_unseen_mission_indicators"]
-    for c in cases:
-        best = min(algos, key=lambda a: runs[str(c)][a]["best_cost"])
-        cond = "turbulent" if c == 3 else "calm"
-        o = runs[str(c)][best]["unseen"][cond]
-        b = res["manual"][str(c)]["unseen"][cond]
-        print(f"\nTable 6-like ({CASE_LABEL[c]}): best = {best}, on unseen_test, "
-              f"{'turbulence seed 0' if c == 3 else 'no turbulence'}; paper = GWO, case 3")
-        print(f"{'term':22s} {'manual':>8s} {best:>8s} {'change':>8s} | {'paper base':>10s} "
-              f"{'paper opt':>9s} {'change':>7s}")
-        rows = [("total", b["cost"], o["cost"])] + [(k, b["terms"][k], o["terms"][k]) for k in TABLE6_TERMS]
-        rows += [(k, b["terms"][k], o["terms"][k]) for k in b["terms"] if k not in TABLE6_TERMS]
-        for k, vb, vo in rows:
-            pb, po = t6["baseline"].get(k), t6["gwo_turbulence"].get(k)
-            pp = (f"{pb:10.2f} {po:9.2f} {_pct(po, pb):>7s}" if pb is not None
-                  else f"{'-':>10s} {'-':>9s} {'-':>7s}")
-            print(f"{k:22s} {vb:8.2f} {vo:8.2f} {_pct(vo, vb):>8s} | {pp}")
-        print(f"Table 7-like ({CASE_LABEL[c]}, {best}):")
-        print(f"{'indicator':22s} {'manual':>8s} {best:>8s} {'change':>8s} | {'paper base':>10s} "
-              f"{'paper opt':>9s} {'change':>7s}")
-        for label, key, pkey, db in (("mean SPL recv [dB]", "mean_spl_db", "avg_spl_receivers_db", True),
-                                     ("mean source SWL [dB]", "mean_swl_db", "avg_source_swl_db", True),
-                                     ("mean power [W]", "mean_power_w", "avg_power_w", False)):
-            pb, po = t7["baseline"][pkey], t7["gwo_turbulence"][pkey]
-            ch = f"{o[key] - b[key]:+.2f}dB" if db else _pct(o[key], b[key])
-            pch = f"{po - pb:+.2f}dB" if db else _pct(po, pb)
-            print(f"{label:22s} {b[key]:8.2f} {o[key]:8.2f} {ch:>8s} | {pb:10.2f} {po:9.2f} {pch:>7s}")
+                print(f"  NOTE: case {c} {a}: its best own candidate cost "
+                      f"{r['best_cost_excluding_warm_start']:.2f}, "
+                      f"{r['n_aborted']}/{r['n_evaluations']} runs aborted")
 
 
 # ----------------------------------------------------------------------------- main
