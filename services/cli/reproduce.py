@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import math
 import signal
 import sys
 from pathlib import Path
@@ -336,6 +337,17 @@ def collect(store: Any, campaign_id: int, config: dict[str, Any]) -> dict[str, A
     return {"cases": config["cases"], "algorithms": config["algorithms"], "manual": manual, "runs": runs}
 
 
+def _finite(value: Any) -> Any:
+    """``value`` with every non-finite float as None: JSON (and PostgreSQL's JSON) has no inf or NaN."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    return value
+
+
 def _store_tables(store: Any, campaign_id: int, data: dict[str, Any]) -> None:
     from services.store import queries
 
@@ -403,13 +415,15 @@ def handle(args: argparse.Namespace) -> int:
                 "flying the best controllers and the manual gains on the unseen mission...", file=sys.stderr
             )
         results = collect(store, campaign_id, config)
-        stored = {
-            "campaign_id": campaign_id,
-            "name": name,
-            "config": config,
-            "results": results,
-            "tables": build_tables(results),
-        }
+        stored = _finite(
+            {
+                "campaign_id": campaign_id,
+                "name": name,
+                "config": config,
+                "results": results,
+                "tables": build_tables(results),
+            }
+        )
         _store_tables(store, campaign_id, stored)
     if out is not None:
         out.write_text(json.dumps(stored, indent=1))
