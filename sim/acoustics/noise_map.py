@@ -58,6 +58,8 @@ class NoiseMap:
         mean_spl_db, mean_spl_dba: Table 7 "avg SPL at receivers" [dB], [dBA] (NaN if none).
         mean_swl_db: Table 7 "avg source SWL" [dB].
         n_steps: steps in the trace. duration_s: mission time [s].
+        step_spl_db, step_spl_dba: (n_steps,) mean SPL over the cells heard at each step [dB], [dBA]
+            (NaN when none): Figure 11's "averaged SPL at receivers" against time.
     """
 
     x_m: np.ndarray
@@ -72,6 +74,8 @@ class NoiseMap:
     mean_swl_db: float
     n_steps: int
     duration_s: float
+    step_spl_db: np.ndarray
+    step_spl_dba: np.ndarray
 
 
 def received_energy_tables(table: SwlTable, d_max_m: float, temp_c: float, rel_humidity_pct: float,
@@ -236,6 +240,8 @@ def ground_noise_map(trace: Any, settings: Any, table: SwlTable | None = None,
         mean_spl_dba=float(np.mean(step_mean[active, 1])) if active.any() else math.nan,
         mean_swl_db=float(np.mean(swl)), n_steps=int(n),
         duration_s=float(t[-1] - t[0] + (t[1] - t[0] if n > 1 else 0.0)),
+        step_spl_db=np.where(active, step_mean[:, 0], np.nan),
+        step_spl_dba=np.where(active, step_mean[:, 1], np.nan),
     )
 
 
