@@ -15,6 +15,8 @@ import matplotlib
 
 matplotlib.use("Agg")  # a report is written by a CLI process: never a display
 
+import itertools
+
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -66,6 +68,41 @@ def _png(fig: Figure) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI)  # constrained layout already fits the labels in
     return buf.getvalue()
+
+
+MAX_POINTS = 2400
+"""Points drawn of a long time series (a 60 s flight logs tens of thousands of steps)."""
+
+
+def thin(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """A long series reduced to the min and max of each of ``max_points / 2`` bins, in time order.
+
+    Keeps the envelope of fast oscillations (what Figures 10-12 compare) while drawing a few
+    thousand points instead of every control step; short series are returned as they are.
+    """
+    n = len(t)
+    if n <= max_points:
+        return np.asarray(t), np.asarray(y)
+    bins = max_points // 2
+    edges = np.linspace(0, n, bins + 1).astype(int)
+    tt, yy = [], []
+    for lo, hi in itertools.pairwise(edges):
+        seg = y[lo:hi]
+        finite = np.isfinite(seg)
+        if not finite.any():
+            tt += [t[lo]]
+            yy += [np.nan]
+            continue
+        i_min = lo + int(np.nanargmin(seg))
+        i_max = lo + int(np.nanargmax(seg))
+        for i in sorted((i_min, i_max)):
+            tt.append(t[i])
+            yy.append(y[i])
+    return np.asarray(tt), np.asarray(yy)
+
+
+def _line(ax: object, t: np.ndarray, y: np.ndarray, **kw: object) -> None:
+    ax.plot(*thin(t, y), **kw)  # type: ignore[attr-defined]
 
 
 def _color(i: int) -> str:
@@ -184,7 +221,7 @@ def trajectory(flights: Sequence[FlightData]) -> bytes:
     wps = flights[0].waypoints if flights else np.zeros((0, 3))
     for k, (ax, name) in enumerate(zip(axes, ("x", "y", "z"), strict=True)):
         for i, f in enumerate(flights):
-            ax.plot(f.t, f.position[:, k], color=_color(i), lw=1.3, label=f.label)
+            _line(ax, f.t, f.position[:, k], color=_color(i), lw=1.3, label=f.label)
         for w in wps:
             ax.axhline(w[k], color="0.75", lw=0.6, ls=":")
         ax.set_ylabel(f"{name} [m]")
@@ -211,7 +248,7 @@ def attitude(flights: Sequence[FlightData]) -> bytes:
     for k, name in enumerate(("roll", "pitch", "yaw")):
         ax = axes[k, 0]
         for i, f in enumerate(flights):
-            ax.plot(f.t, np.degrees(f.euler[:, k]), color=_color(i), lw=1.1, label=f.label)
+            _line(ax, f.t, np.degrees(f.euler[:, k]), color=_color(i), lw=0.9, alpha=0.8, label=f.label)
         ax.set_ylabel(f"{name} [deg]")
         ax.grid(alpha=0.3)
     axes[0, 0].set_title("Attitude")
@@ -225,7 +262,15 @@ def power(flights: Sequence[FlightData]) -> bytes:
     fig, axes = _flight_axes(1, height=3.2)
     ax = axes[0, 0]
     for i, f in enumerate(flights):
-        ax.plot(f.t, f.power, color=_color(i), lw=1.1, label=f"{f.label} (mean {np.mean(f.power):.0f} W)")
+        _line(
+            ax,
+            f.t,
+            f.power,
+            color=_color(i),
+            lw=0.9,
+            alpha=0.8,
+            label=f"{f.label} (mean {np.mean(f.power):.0f} W)",
+        )
     ax.set_xlabel("time [s]")
     ax.set_ylabel("power [W]")
     ax.set_title("Electrical power demand")
@@ -238,12 +283,19 @@ def acoustics(flights: Sequence[FlightData]) -> bytes:
     """Source SWL and receiver-averaged SPL against time (Figure 11)."""
     fig, axes = _flight_axes(2, height=2.8)
     for i, f in enumerate(flights):
-        axes[0, 0].plot(
-            f.t, f.swl_db, color=_color(i), lw=1.0, label=f"{f.label} (mean {np.mean(f.swl_db):.1f} dB)"
-        )
+        swl = f"{f.label} (mean {np.mean(f.swl_db):.1f} dB)"
+        _line(axes[0, 0], f.t, f.swl_db, color=_color(i), lw=0.8, alpha=0.7, label=swl)
         ok = np.isfinite(f.spl_dba)
         mean = float(np.mean(f.spl_dba[ok])) if ok.any() else math.nan
-        axes[1, 0].plot(f.t, f.spl_dba, color=_color(i), lw=1.0, label=f"{f.label} (mean {mean:.1f} dBA)")
+        _line(
+            axes[1, 0],
+            f.t,
+            f.spl_dba,
+            color=_color(i),
+            lw=0.8,
+            alpha=0.7,
+            label=f"{f.label} (mean {mean:.1f} dBA)",
+        )
     axes[0, 0].set_ylabel("source SWL [dB]")
     axes[0, 0].set_title("Sound power level at the source")
     axes[1, 0].set_ylabel("mean SPL at receivers [dBA]")

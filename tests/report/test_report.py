@@ -25,8 +25,16 @@ from services.studies.service import create_study
 from services.studies.testing import HOP, short_spec
 from tests.browser import BrowserPage
 
-STUDY_FIGURES = {"convergence", "decomposition", "gains", "trajectory", "attitude", "acoustics", "noise_map",
-                 "power"}
+STUDY_FIGURES = {
+    "convergence",
+    "decomposition",
+    "gains",
+    "trajectory",
+    "attitude",
+    "acoustics",
+    "noise_map",
+    "power",
+}
 
 
 def _png_size(path: Path) -> tuple[int, int]:
@@ -53,8 +61,9 @@ def study(tmp_path_factory: pytest.TempPathFactory, local_pool: LocalExecutor) -
     return url, sid
 
 
-def test_study_report_pages_figures_and_numbers(study: tuple[str, int], tmp_path: Path, page: BrowserPage,
-                                                capsys: pytest.CaptureFixture[str]) -> None:
+def test_study_report_pages_figures_and_numbers(
+    study: tuple[str, int], tmp_path: Path, page: BrowserPage, capsys: pytest.CaptureFixture[str]
+) -> None:
     url, sid = study
     out = tmp_path / "out"
     assert main(["report", f"study:{sid}", "--db", url, "--out", str(out)]) == 0
@@ -75,16 +84,17 @@ def test_study_report_pages_figures_and_numbers(study: tuple[str, int], tmp_path
             row = s.get(Study, sid)
             best = best_trial(s, sid)
             assert row is not None and best is not None and best.cost is not None
+            assert row.baseline is not None
             base_cost = row.baseline["evaluation"]["cost"]
             best_cost, best_gains, best_seed = best.cost, list(best.gains), best.seed
         # The numbers of the read layer, printed as the page prints them.
-        assert f"<td class=\"n\">{num(best_cost)}</td>" in html
-        assert f"<td class=\"n\">{num(base_cost)}</td>" in html
+        assert f'<td class="n">{num(best_cost)}</td>' in html
+        assert f'<td class="n">{num(base_cost)}</td>' in html
         for name, value in zip(["kp_pos", "kd_vsp"], [best_gains[0], best_gains[-1]], strict=True):
-            assert f"<td>{name}</td><td class=\"n\">{num(value)}</td>" in html
+            assert f'<td>{name}</td><td class="n">{num(value)}</td>' in html
         assert "<td>algorithm</td><td>ga</td>" in html
-        assert f"<td>seed</td><td class=\"n\">{row.seed}</td>" in html
-        assert "<td>budget</td><td class=\"n\">12 evaluations</td>" in html
+        assert f'<td>seed</td><td class="n">{row.seed}</td>' in html
+        assert '<td>budget</td><td class="n">12 evaluations</td>' in html
         # The best flight is the best trial itself: its gains and seed give the stored cost exactly.
         flown = data.study_report(store, sid)
         assert flown.flights[1].gains == best_gains and flown.flights[1].seed == best_seed
@@ -106,10 +116,13 @@ def test_side_by_side_report(study: tuple[str, int], tmp_path: Path) -> None:
     mission = tmp_path / "hop.json"
     mission.write_text(json.dumps(HOP))
     out = tmp_path / "cmp"
-    assert main(["report", "manual", f"study:{sid}", "--mission", str(mission), "--db", url,
-                 "--out", str(out)]) == 0
+    assert (
+        main(["report", "manual", f"study:{sid}", "--mission", str(mission), "--db", url, "--out", str(out)])
+        == 0
+    )
     assert {"gains", "trajectory", "attitude", "acoustics", "noise_map", "power"} == {
-        p.stem for p in out.glob("*.png")}
+        p.stem for p in out.glob("*.png")
+    }
     html = (out / "report.html").read_text()
     assert "controller" in html and f"study {sid} best" in html and "manual" in html
 
@@ -125,8 +138,9 @@ def test_side_by_side_report(study: tuple[str, int], tmp_path: Path) -> None:
         (["campaign:1", "manual"], "campaign"),
     ],
 )
-def test_bad_refs_are_one_line_and_exit_2(study: tuple[str, int], tmp_path: Path, argv: list[str], needle: str,
-                                          capsys: pytest.CaptureFixture[str]) -> None:
+def test_bad_refs_are_one_line_and_exit_2(
+    study: tuple[str, int], tmp_path: Path, argv: list[str], needle: str, capsys: pytest.CaptureFixture[str]
+) -> None:
     url, _ = study
     assert main(["report", *argv, "--db", url, "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
