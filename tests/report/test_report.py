@@ -146,3 +146,42 @@ def test_bad_refs_are_one_line_and_exit_2(
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and needle in err, err
     assert not (tmp_path / "o").exists()
+
+
+def test_campaign_report_tables_and_figures(tmp_path: Path, local_pool: LocalExecutor) -> None:
+    """A real two-study campaign (paper case 2, random and GA): Table 4 prints each stored best."""
+    from sqlalchemy import select
+
+    from services.store.testing import migrated_store
+    from services.studies import campaigns
+    from services.studies.spec import Budget, WaypointSpec
+
+    url = f"sqlite:///{tmp_path / 'campaign.db'}"
+    store: Store = migrated_store(url)
+    try:
+        items = campaigns.expand(
+            name="rep", cases=[2], algorithms=["random", "ga"], budget=Budget(max_evaluations=12)
+        )
+        hop = [WaypointSpec(**w) for w in HOP]
+        items = [(label, spec.model_copy(update={"mission": hop})) for label, spec in items]
+        with store.transaction(write=True) as s:
+            campaign = campaigns.create_campaign(
+                s, name="rep", description="", spec={}, items=items, owner_key_id=None, explicit=False
+            )
+            cid = campaign.id
+            sids = list(s.scalars(select(Study.id).where(Study.campaign_id == cid).order_by(Study.id)))
+        assert len(sids) == 2
+        for sid in sids:
+            assert Scheduler(store, local_pool).drive(sid) == "completed"
+        with store.transaction() as s:
+            bests = {sid: best_trial(s, sid) for sid in sids}
+    finally:
+        store.dispose()
+    out = tmp_path / "campaign"
+    assert main(["report", f"campaign:{cid}", "--db", url, "--out", str(out)]) == 0
+    pngs = sorted(out.glob("*.png"))
+    assert pngs and all(min(_png_size(p)) > 100 for p in pngs)
+    html = (out / "report.html").read_text()
+    assert "Table 4" in html and "random" in html and "ga" in html
+    for best in bests.values():
+        assert best is not None and num(best.cost) in html
