@@ -6,7 +6,7 @@
 const API = "/api/v1";
 const state = {
   key: sessionStorage.getItem("hushtune.key") || "", study: null, studyStatus: null, selected: new Set(),
-  stream: null, drawn: { convergence: 0, best: 0 },
+  stream: null, drawn: { convergence: 0, best: 0, compare: 0 },
 };
 // Which study transitions make sense from which status (the API answers 409 to the others).
 const ACTIONS = {
@@ -46,30 +46,50 @@ function row(cells, cls) {
   return tr;
 }
 // plotly.js 3 takes titles only as {text}; a bare string is silently ignored.
+// On a narrow screen a long title breaks at its " · " separators instead of running off the chart,
+// and the legend goes to the bottom of the figure in a margin kept for it (a legend below the plot
+// area in paper units would run over the next chart once it wraps to several rows).
 function layout(title, xTitle, yTitle, extra = {}) {
-  return Object.assign({
-    title: { text: title, x: 0.02, xanchor: "left", font: { size: 15 } },
-    margin: { t: 48, r: 16, b: 56, l: 64 },
+  const narrow = window.innerWidth < 700, lines = narrow ? title.split(" · ").length : 1;
+  const out = Object.assign({
+    title: { text: narrow ? title.split(" · ").join("<br>") : title, x: 0.02, xanchor: "left", font: { size: narrow ? 13 : 15 } },
+    margin: { t: 30 + 18 * lines, r: 16, b: 56, l: 64 },
     xaxis: { title: { text: xTitle }, automargin: true },
     yaxis: { title: { text: yTitle }, automargin: true },
     legend: { orientation: "h", x: 0, y: -0.2 },
     font: { family: "system-ui, sans-serif", size: 12 },
     paper_bgcolor: "#fff", plot_bgcolor: "#fff",
   }, extra);
+  if (narrow && !out.scene) {
+    out.legend = { orientation: "h", x: 0, xref: "container", y: 0, yref: "container", yanchor: "bottom", font: { size: 11 } };
+    out.margin = Object.assign({}, out.margin, { b: 120, r: 12, l: 56 });
+    out.height = 460;
+  }
+  return out;
 }
-// The y axis of a convergence plot: framed on the best-so-far curve, with room for the typical
-// trial (the median) but not for failure penalties and wild early samples, which would
-// flatten the curve against the bottom; log once the frame spans more than a decade.
-function costAxis(best, trials) {
-  const pos = (a) => a.filter((x) => typeof x === "number" && x > 0 && Number.isFinite(x));
-  const b = pos(best), t = pos(trials).sort((u, v) => u - v);
-  if (!b.length) return { axis: { title: { text: "cost (lower is better)" }, automargin: true }, hi: Infinity };
-  const lo = Math.min(...b) * 0.92;
-  const median = t.length ? t[Math.floor(0.5 * (t.length - 1))] : 0;
-  const hi = Math.max(Math.max(...b) * 1.25, median);
-  const type = hi / lo > 10 ? "log" : "linear";
-  const range = type === "log" ? [Math.log10(lo), Math.log10(hi)] : [lo, hi];
-  return { axis: { title: { text: "cost (lower is better)" }, type, range, automargin: true }, hi };
+// The y axis of a convergence plot: framed on all the data (best so far, every trial, the
+// baseline), so no dot sits outside the frame; log once the data spans more than a decade, with
+// ticks at 1, 2 and 5 of each decade labelled in full (plotly's own log ticks label the minor
+// ones with a single digit: "5 4 3 2 1000 9 8").
+function costAxis(values, title = "cost (lower is better)") {
+  const v = values.filter((x) => typeof x === "number" && x > 0 && Number.isFinite(x));
+  if (!v.length) return { title: { text: title }, automargin: true };
+  let lo = v[0], hi = v[0];
+  for (const x of v) { if (x < lo) lo = x; if (x > hi) hi = x; }
+  if (hi / lo <= 10) {
+    const pad = 0.06 * (hi - lo || hi);
+    return { title: { text: title }, type: "linear", range: [Math.max(0, lo - pad), hi + pad], automargin: true };
+  }
+  const range = [Math.log10(lo) - 0.04, Math.log10(hi) + 0.04];
+  const tickvals = [];
+  for (let e = Math.floor(range[0]); e <= Math.ceil(range[1]); e++) {
+    for (const m of [1, 2, 5]) {
+      const t = m * 10 ** e;
+      if (Math.log10(t) >= range[0] && Math.log10(t) <= range[1]) tickvals.push(t);
+    }
+  }
+  const ticktext = tickvals.map((t) => (t >= 1e5 || t < 0.01 ? t.toExponential(0) : String(+t.toPrecision(3))));
+  return { title: { text: title }, type: "log", range, tickvals, ticktext, automargin: true };
 }
 function xTitleOf(x) { return x === "evaluations" ? "evaluations" : "active wall time [s]"; }
 
@@ -99,11 +119,49 @@ async function api(path, options = {}) {
 }
 
 // ---------------------------------------------------------------- navigation and key
+// Every view has its own URL (hash routes), so it can be linked, bookmarked and reloaded:
+//   #/studies · #/studies/ID (= #/studies/ID/convergence) · #/studies/ID/wall-time
+//   #/compare · #/compare/1,2,3 (draws at once) · #/replay · #/replay/CONTROLLER_ID
+function showView(view) {
+  document.querySelectorAll("nav button").forEach((o) => o.classList.toggle("active", o.dataset.view === view));
+  for (const v of ["studies", "compare", "replay"]) $("#view-" + v).hidden = v !== view;
+  if (view === "compare") showCompareSelection();
+  // Charts drawn while their view was hidden (or at another window size) take the width they
+  // have now; plotly's own resize handler skips hidden plots.
+  requestAnimationFrame(() => document.querySelectorAll(`#view-${view} .js-plotly-plot`).forEach((el) => {
+    if (el.offsetParent !== null) Plotly.Plots.resize(el);
+  }));
+}
+function setRoute(hash) { if (location.hash !== hash) history.pushState(null, "", hash); }
+function studyRoute() {
+  return `#/studies/${state.study}/${$("#conv-x").value === "wall_time" ? "wall-time" : "convergence"}`;
+}
+async function applyRoute() {
+  const parts = location.hash.replace(/^#\/?/, "").split("/").filter(Boolean);
+  const view = ["studies", "compare", "replay"].includes(parts[0]) ? parts[0] : "studies";
+  showView(view);
+  if (view === "studies" && /^\d+$/.test(parts[1] || "")) {
+    const id = Number(parts[1]), x = parts[2] === "wall-time" ? "wall_time" : "evaluations";
+    const xChanged = $("#conv-x").value !== x;
+    $("#conv-x").value = x;
+    if (state.study !== id) await openStudy(id, false);
+    else if (xChanged) drawConvergence();
+  } else if (view === "compare" && parts[1]) {
+    state.selected = new Set(parts[1].split(",").filter((v) => /^\d+$/.test(v)).map(Number));
+    showCompareSelection();
+    await compare();
+  } else if (view === "replay") {
+    await loadReplayChoices();
+    if (/^\d+$/.test(parts[1] || "")) $("#rp-controller").value = parts[1];
+  }
+}
+// hashchange also fires on Back/Forward over the entries setRoute pushed (their fragments differ).
+window.addEventListener("hashchange", applyRoute);
 document.querySelectorAll("nav button").forEach((b) => b.addEventListener("click", () => {
-  document.querySelectorAll("nav button").forEach((o) => o.classList.toggle("active", o === b));
-  for (const v of ["studies", "compare", "replay"]) $("#view-" + v).hidden = v !== b.dataset.view;
-  if (b.dataset.view === "replay") loadReplayChoices();
-  if (b.dataset.view === "compare") showCompareSelection();
+  const v = b.dataset.view;
+  setRoute(v === "studies" && state.study ? studyRoute() : v === "compare" && state.selected.size
+    ? `#/compare/${[...state.selected].sort((p, q) => p - q).join(",")}` : `#/${v}`);
+  applyRoute();
 }));
 
 // How the page is authenticated, in words: with a pasted key, or anonymously on a public-read server.
@@ -164,7 +222,7 @@ async function refreshStudies() {
       bar.append(outer, text("span", ` ${p.evaluations_done}/${p.max_evaluations ?? "∞"}`, "muted"));
       const tr = row([cb, text("td", s.id, "num"), s.name, s.algorithm, text("td", s.status, "status status-" + s.status),
         bar, text("td", fmt(p.best_cost), "num"), text("td", fmt(p.evaluations_per_s), "num"),
-        text("td", s.status === "running" || s.status === "queued" ? duration(p.eta_seconds) : "–", "num")],
+        text("td", s.status === "running" ? duration(p.eta_seconds) : "–", "num")],
       s.id === state.study ? "selected" : "");
       tr.addEventListener("click", () => openStudy(s.id));
       body.append(tr);
@@ -181,18 +239,25 @@ $("#filter-status").addEventListener("change", refreshStudies);
 setInterval(() => { if (!$("#view-studies").hidden) refreshStudies(); }, 3000);
 
 // ---------------------------------------------------------------- one study
+// A mission is a name, or (custom) a list of waypoints or {"waypoints": [...]}.
+function missionLabel(m) {
+  if (typeof m === "string") return m;
+  const wps = Array.isArray(m) ? m : m && Array.isArray(m.waypoints) ? m.waypoints : null;
+  return wps ? `custom (${wps.length} waypoint${wps.length === 1 ? "" : "s"})` : "custom";
+}
 function showStudyHeader(s) {
   state.studyStatus = s.status;
   $("#study-title").textContent = `Study ${s.id}: ${s.name}`;
   const st = $("#study-status");
-  st.textContent = `${s.algorithm} · ${s.spec.mission} · ${s.status}${s.stop_reason && s.stop_reason !== s.status ? " (" + s.stop_reason + ")" : ""}`;
+  st.textContent = `${s.algorithm} · ${missionLabel(s.spec.mission)} · ${s.status}${s.stop_reason && s.stop_reason !== s.status ? " (" + s.stop_reason + ")" : ""}`;
   document.querySelectorAll("#study-detail [data-action]").forEach((b) => {
     b.disabled = !ACTIONS[b.dataset.action].includes(s.status);
   });
 }
 
-async function openStudy(id) {
+async function openStudy(id, route = true) {
   state.study = id;
+  if (route) setRoute(studyRoute());
   $("#study-detail").hidden = false;
   try {
     showStudyHeader(await api(`/studies/${id}`));
@@ -201,44 +266,54 @@ async function openStudy(id) {
   followEvents(id);
 }
 
-// The best-so-far curve (server-downsampled), over every finished trial's cost when x is evaluations.
+// The best-so-far curve (server-downsampled) over every complete trial's cost (server-downsampled
+// past a few thousand trials), in either x; both start at 0 with the study's baseline (its warm
+// start flown once), so the two views tell the same story from the same point.
 async function drawConvergence() {
   const id = state.study, x = $("#conv-x").value, ticket = ++state.drawn.convergence;
   try {
-    const [c, trials] = await Promise.all([
+    const [c, tc, best] = await Promise.all([
       api(`/studies/${id}/convergence?x=${x}&points=400`),
-      x === "evaluations" ? api(`/studies/${id}/trials?sort=number&status=complete&fields=number,cost&limit=1000`) : null,
+      api(`/studies/${id}/trial-costs?points=4000`),
+      api(`/studies/${id}/best`).catch(() => null),
     ]);
     if (ticket !== state.drawn.convergence || id !== state.study) return;
-    const traces = [{
+    const traces = [];
+    const tx = x === "evaluations" ? tc.number.map((n) => n + 1) : tc.elapsed_s.map((e) => e ?? 0);
+    const note = tc.downsampled ? ` (${tc.cost.length} of ${tc.count}: cheapest and costliest of each run)` : "";
+    traces.push({
+      x: tx, y: tc.cost, mode: "markers", name: `each trial${note}`, type: tc.cost.length > 2000 ? "scattergl" : "scatter",
+      marker: { size: 4, color: "rgba(120,130,150,0.45)" }, customdata: tc.number,
+      hovertemplate: "trial %{customdata}: %{y:.2f}<extra></extra>",
+    });
+    traces.push({
       x: c.points.map((p) => p.x), y: c.points.map((p) => p.best_cost),
       mode: "lines+markers", line: { shape: "hv", width: 2.5, color: "#1f5fbf" }, marker: { size: 6 }, name: "best so far",
-      text: c.points.map((p) => "trial " + p.trial_number), hovertemplate: "%{x}: %{y:.2f} (%{text})<extra></extra>",
-    }];
-    let trialCosts = [];
-    const frame = () => costAxis(traces[0].y, trialCosts);
-    if (trials && trials.data.length) {
-      const ts = trials.data.filter((t) => typeof t.cost === "number");
-      traces.push({
-        x: ts.map((t) => t.number + 1), y: ts.map((t) => t.cost), mode: "markers", name: "each trial",
-        marker: { size: 5, color: "rgba(120,130,150,0.45)" }, hovertemplate: "trial %{text}: %{y:.2f}<extra></extra>",
-        text: ts.map((t) => String(t.number)),
-      });
-      trialCosts = traces[1].y;
-      const hi = frame().hi, above = trialCosts.filter((v) => v > hi).length;
-      const notes = [];
-      if (trials.count > ts.length) notes.push(`first ${ts.length} of ${trials.count}`);
-      if (above) notes.push(`${above} above the frame`);
-      if (notes.length) traces[1].name = `each trial (${notes.join(", ")})`;
+      customdata: c.points.map((p) => p.trial_number), hovertemplate: "%{x}: %{y:.2f} (trial %{customdata})<extra></extra>",
+    });
+    const baseCost = best && best.baseline_status === "evaluated" ? best.baseline_cost : null;
+    if (baseCost !== null) {
+      traces.push({ x: [0], y: [baseCost], mode: "markers", name: `baseline (${best.baseline === "warm_start" ? "warm start" : best.baseline})`,
+        marker: { size: 11, symbol: "diamond", color: "#ff5a36" }, hovertemplate: "baseline: %{y:.2f}<extra></extra>" });
     }
+    const ys = [...tc.cost, ...traces[1].y, ...(baseCost !== null ? [baseCost] : [])];
+    const xmax = Math.max(0, ...traces[1].x, ...tx.slice(-1));
     const title = c.points.length
       ? `Convergence · ${c.evaluations_done} evaluations, ${c.improvements} improvement${c.improvements === 1 ? "" : "s"}`
       : "Convergence · no finished trial yet";
-    Plotly.react("plot-convergence", traces,
-      layout(title, xTitleOf(x), "cost (lower is better)", { yaxis: frame().axis }), PLOT_CONFIG);
+    const el = await Plotly.react("plot-convergence", traces, layout(title, xTitleOf(x), "cost (lower is better)", {
+      yaxis: costAxis(ys), xaxis: { title: { text: xTitleOf(x) }, range: [0, xmax * 1.02 || 1], automargin: true },
+    }), PLOT_CONFIG);
+    if (el && el.on && !el.dataset.clicks) {
+      el.dataset.clicks = "1";
+      el.on("plotly_click", (d) => {
+        const pt = d.points && d.points[0];
+        if (pt && typeof pt.customdata === "number") showTrialGains(pt.customdata);
+      });
+    }
   } catch (err) { showError(err.message); }
 }
-$("#conv-x").addEventListener("change", drawConvergence);
+$("#conv-x").addEventListener("change", () => { setRoute(studyRoute()); drawConvergence(); });
 
 function changeCell(t, colour) {
   const pct = t.change_pct === null || t.change_pct === undefined ? null : Math.abs(t.change_pct) < 0.05 ? 0 : t.change_pct;
@@ -254,6 +329,8 @@ async function drawBest() {
     const b = await api(`/studies/${id}/best`);
     if (ticket !== state.drawn.best || id !== state.study) return;
     body.replaceChildren();
+    showGains(b.gains, `the best trial (${b.trial_number}, cost ${fmt(b.cost)})`, `study-${id}-best-gains.json`);
+    $("#gains-best").hidden = true;
     const terms = b.terms.filter((t) => t.term !== "total");
     // The stored baseline (the study's warm start flown once); null until the scheduler evaluated it.
     const evaluated = b.baseline_status === "evaluated";
@@ -293,6 +370,68 @@ async function drawBest() {
   }
 }
 
+// ---------------------------------------------------------------- gains of a trial
+// The 15 gains in vector order (hushtune.names.GAIN_NAMES), with the loop each belongs to and its
+// unit, from what the loop maps (sim/assets/gains_and_bounds.json "loops"): Kp is output per
+// error, Ki output per (error x s), Kd output per (error / s).
+const LOOPS = {
+  pos: ["position → horizontal velocity", "m", "m/s"], alt: ["altitude → vertical velocity", "m", "m/s"],
+  att: ["roll/pitch attitude → body moments", "rad", "N·m"], hsp: ["horizontal speed → roll/pitch", "m/s", "rad"],
+  vsp: ["vertical speed → thrust correction", "m/s", "N"],
+};
+function gainUnit(term, loop) {
+  const [, i, o] = LOOPS[loop];
+  const den = i.includes("/") ? `(${i})` : i;
+  if (i === "m" && o === "m/s") return { kp: "1/s", ki: "1/s²", kd: "1 (dimensionless)" }[term];
+  if (term === "kp") return `${o}/${den}`;
+  if (term === "ki") return `${o}/(${i}·s)`;
+  return `${o}·s/${den}`;
+}
+const gainsShown = { of: "", gains: null, file: "" };
+function showGains(gains, of, file) {
+  gainsShown.gains = gains; gainsShown.of = of; gainsShown.file = file;
+  $("#gains-of").textContent = of;
+  const body = $("#gains-table tbody"); body.replaceChildren();
+  Object.entries(gains).forEach(([name, v], i) => {
+    const [term, loop] = name.split("_");
+    const nameCell = text("td", name, "mono");
+    if (LOOPS[loop]) nameCell.title = LOOPS[loop][0];
+    const tr = row([text("td", String(i + 1), "num"), nameCell, text("td", LOOPS[loop] ? LOOPS[loop][0] : loop, "loop"),
+      text("td", Math.abs(v) >= 1e4 || (v !== 0 && Math.abs(v) < 1e-3) ? v.toExponential(4) : v.toPrecision(6), "num"),
+      LOOPS[loop] ? gainUnit(term, loop) : ""]);
+    body.append(tr);
+  });
+}
+function gainsJson() { return JSON.stringify(gainsShown.gains, null, 2) + "\n"; }
+$("#gains-copy").addEventListener("click", async () => {
+  if (!gainsShown.gains) return;
+  try {
+    await navigator.clipboard.writeText(gainsJson());
+  } catch {
+    // No clipboard API (e.g. not a secure context): copy through a selected text area.
+    const ta = document.createElement("textarea"); ta.value = gainsJson(); document.body.append(ta);
+    ta.select(); document.execCommand("copy"); ta.remove();
+  }
+  $("#gains-msg").textContent = `copied the gains of ${gainsShown.of}: paste into a file for hushtune evaluate --gains FILE`;
+});
+$("#gains-download").addEventListener("click", () => {
+  if (!gainsShown.gains) return;
+  const a = document.createElement("a");
+  a.href = URL.createObjectURL(new Blob([gainsJson()], { type: "application/json" }));
+  a.download = gainsShown.file; document.body.append(a); a.click(); a.remove();
+  setTimeout(() => URL.revokeObjectURL(a.href), 1000);
+});
+async function showTrialGains(number) {
+  try {
+    const page = await api(`/studies/${state.study}/trials?sort=number&offset=${number}&limit=1&fields=number,cost,gains`);
+    const t = page.data[0];
+    if (!t || t.number !== number || !t.gains) return;
+    showGains(t.gains, `trial ${number} (cost ${fmt(t.cost)})`, `study-${state.study}-trial-${number}-gains.json`);
+    $("#gains-best").hidden = false;
+  } catch (err) { showError(err.message); }
+}
+$("#gains-best").addEventListener("click", () => drawBest());
+
 document.querySelectorAll("#study-detail [data-action]").forEach((b) => b.addEventListener("click", async () => {
   if (b.dataset.action === "cancel" && !confirm(`Cancel study ${state.study}? A cancelled study cannot be resumed.`)) return;
   try { await api(`/studies/${state.study}/${b.dataset.action}`, { method: "POST" }); showError(""); openStudy(state.study); }
@@ -327,7 +466,8 @@ async function followEvents(id) {
         const ev = JSON.parse(data.join("\n"));
         if (name === "progress" || name === "end") {
           const live = name === "end" ? "finished" : "live";
-          const eta = name === "end" ? "" : ` · ETA ${duration(ev.eta_seconds)}`;
+          // An ETA only means something while the study runs (a paused one is not getting closer).
+          const eta = ev.status === "running" && ev.eta_seconds != null ? ` · ETA ${duration(ev.eta_seconds)}` : "";
           $("#live").textContent = `${live}: ${ev.status} · ${ev.evaluations_done}/${ev.max_evaluations ?? "∞"} evaluations · ` +
             `${fmt(ev.evaluations_per_s)} eval/s${eta} · best ${fmt(ev.best_cost)}`;
           if (ev.status !== state.studyStatus) api(`/studies/${id}`).then(showStudyHeader).catch(() => {});
@@ -347,14 +487,20 @@ function showCompareSelection() {
     : "no study ticked yet";
 }
 
-$("#cmp-go").addEventListener("click", async () => {
-  const x = $("#cmp-x").value;
+$("#cmp-go").addEventListener("click", () => {
+  if (state.selected.size) setRoute(`#/compare/${[...state.selected].sort((a, b) => a - b).join(",")}`);
+  compare();
+});
+async function compare() {
+  const x = $("#cmp-x").value, ticket = ++state.drawn.compare;
   const traces = [];
   const body = $("#cmp-table tbody");
   body.replaceChildren();
   try {
     const ids = [...state.selected].sort((a, b) => a - b);
     const rows = await Promise.all(ids.map((id) => Promise.all([api(`/studies/${id}`), api(`/studies/${id}/convergence?x=${x}&points=400`)])));
+    if (ticket !== state.drawn.compare) return;  // a newer comparison was asked for meanwhile
+    body.replaceChildren();
     const costs = [];
     for (const [s, c] of rows) {
       // Overlapping curves (same best found by several studies) stay visible: dashed, thicker first.
@@ -369,13 +515,13 @@ $("#cmp-go").addEventListener("click", async () => {
         text("td", fmt(p.evaluations_per_s), "num"), text("td", c.improvements, "num")]));
     }
     Plotly.react("plot-compare", traces, layout("Best cost so far", xTitleOf(x), "best cost (lower is better)", {
-      yaxis: Object.assign(costAxis(costs, []).axis, { title: { text: "best cost (lower is better)" } }),
+      yaxis: costAxis(costs, "best cost (lower is better)"),
       legend: { orientation: "v", x: 1.02, y: 1 },
     }), PLOT_CONFIG);
     $("#cmp-table").hidden = !traces.length;
     showError(traces.length ? "" : "tick one or more studies in the Studies list first");
   } catch (err) { showError(err.message); }
-});
+}
 
 // ---------------------------------------------------------------- replay a controller
 async function loadReplayChoices() {
@@ -438,6 +584,7 @@ function drawNoiseMap() {
 }
 $("#rp-layer").addEventListener("change", drawNoiseMap);
 
+$("#rp-controller").addEventListener("change", () => setRoute(`#/replay/${$("#rp-controller").value}`));
 $("#rp-go").addEventListener("click", async () => {
   const status = $("#rp-status");
   const go = $("#rp-go");
@@ -498,3 +645,4 @@ $("#rp-go").addEventListener("click", async () => {
 });
 
 refreshStudies();
+applyRoute();

@@ -9,7 +9,7 @@ from fastapi import APIRouter, Query
 from api.deps import AuthFirstRoute, ReadKey, StoreDep, StudyId, TrialId
 from api.errors import NotFound, located
 from api.present.trials import parse_fields, trial_public, trial_row
-from api.schemas.trials import TrialPublic, TrialsPublic, TrialStatus
+from api.schemas.trials import TrialCostsPublic, TrialPublic, TrialsPublic, TrialStatus
 from services.store import queries
 from services.store.queries import TrialSort
 
@@ -51,6 +51,31 @@ def list_trials(
         limit=limit,
         offset=offset,
         next_offset=offset + limit if offset + limit < count else None,
+    )
+
+
+@router.get("/studies/{study_id}/trial-costs", response_model=TrialCostsPublic)
+def list_trial_costs(
+    study_id: StudyId,
+    store: StoreDep,
+    principal: ReadKey,
+    points: Annotated[int, Query(ge=2, le=20_000, description="At most this many trials.")] = 4000,
+) -> TrialCostsPublic:
+    """Every complete trial's (number, cost, active seconds), for the convergence scatter.
+
+    Past `points` trials, each run of consecutive numbers keeps its cheapest and its costliest
+    trial, so a study of 100,000 trials is drawn whole in a few thousand points.
+    """
+    with store.transaction() as session:
+        if queries.count_trials(session, study_id, None) is None:
+            raise NotFound(f"study {study_id} not found")
+        count, rows = queries.trial_costs(session, study_id, points)
+    return TrialCostsPublic(
+        count=count,
+        downsampled=len(rows) < count,
+        number=[r[0] for r in rows],
+        cost=[r[1] for r in rows],
+        elapsed_s=[r[2] for r in rows],
     )
 
 

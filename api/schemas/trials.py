@@ -88,3 +88,15 @@ class TrialRow(PublicModel):
 
 class TrialsPublic(Page):
     data: list[TrialRow]
+
+
+class TrialCostsPublic(PublicModel):
+    """Every complete trial's cost for a scatter, downsampled server-side for large studies."""
+
+    count: int = Field(description="Complete trials of the study.")
+    downsampled: bool = Field(
+        description="True when runs of consecutive trials were reduced to their cheapest and costliest."
+    )
+    number: list[int] = Field(description="Trial numbers, increasing.")
+    cost: list[float]
+    elapsed_s: list[float | None] = Field(description="Active study seconds when each trial finished.")

@@ -346,6 +346,42 @@ def complete_costs(session: Session, study_id: int, lo: int, hi: int | None) -> 
     return [(int(r.number), float(r.cost), r.elapsed_s) for r in session.execute(stmt)]
 
 
+def trial_costs(session: Session, study_id: int, points: int) -> tuple[int, list[Improvement]]:
+    """Every complete trial's ``(number, cost, elapsed_s)``, or at most ``points`` of them.
+
+    When a study has more complete trials than ``points``, the trials are cut into ``points // 2``
+    runs of consecutive numbers and each run keeps its cheapest and its most expensive trial (one
+    ``GROUP BY`` in the database): the scatter keeps its envelope and its outliers, and a study of
+    100,000 trials sends a few thousand rows. Returns the number of complete trials and the rows,
+    by number.
+    """
+    where = [Trial.study_id == study_id, status_in(TrialStatus.COMPLETE), Trial.cost.is_not(None)]
+    count = int(session.scalar(select(func.count()).select_from(Trial).where(*where)) or 0)
+    if count <= points:
+        stmt = select(Trial.number, Trial.cost, Trial.elapsed_s).where(*where).order_by(Trial.number)
+        return count, [(int(r.number), float(r.cost), r.elapsed_s) for r in session.execute(stmt)]
+    top = int(session.scalar(select(func.max(Trial.number)).where(*where)) or 0)
+    width = max(1, -(-(top + 1) // max(1, points // 2)))  # ceil: numbers per run
+    run = Trial.number // width
+    ranked = (
+        select(
+            Trial.number,
+            Trial.cost,
+            Trial.elapsed_s,
+            func.row_number().over(partition_by=run, order_by=(Trial.cost.asc(), Trial.number)).label("lo"),
+            func.row_number().over(partition_by=run, order_by=(Trial.cost.desc(), Trial.number)).label("hi"),
+        )
+        .where(*where)
+        .subquery()
+    )
+    stmt = (
+        select(ranked.c.number, ranked.c.cost, ranked.c.elapsed_s)
+        .where((ranked.c.lo == 1) | (ranked.c.hi == 1))
+        .order_by(ranked.c.number)
+    )
+    return count, [(int(r.number), float(r.cost), r.elapsed_s) for r in session.execute(stmt)]
+
+
 # --- controllers and missions -------------------------------------------------------------------
 
 

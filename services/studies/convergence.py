@@ -215,12 +215,18 @@ def convergence(
     study = queries.convergence_head(session, study_id)
     if study is None:
         raise StudyNotFound(f"study {study_id} not found")
-    rows, last_done = _all_improvements(session, study, x)
+    # Both views show the same improvements (those in evaluation order), so their counts and
+    # steps agree; against wall time each sits at the active second its trial finished, kept
+    # non-decreasing (a trial finishing before an earlier-numbered one is placed with it).
+    rows, last_done = _all_improvements(session, study, "evaluations")
     if x == "evaluations":
         steps = [Step(n + 1.0, c, n) for n, c, _ in rows]
         x_end = float(last_done) + 1.0 if rows and last_done is not None else None
     else:
-        steps = [Step(float(e or 0.0), c, n) for n, c, e in rows]
+        steps, at = [], 0.0
+        for n, c, e in rows:
+            at = max(at, float(e or 0.0))
+            steps.append(Step(at, c, n))
         x_end = float(study.active_seconds or 0.0) if rows else None
     return Convergence(
         study_id=study_id,

@@ -17,14 +17,13 @@ from tests.api.helpers import add_trials
 def _brute(
     costs: list[float | None], statuses: list[str], elapsed: list[float], x: str
 ) -> list[tuple[float, float]]:
-    order = (
-        range(len(costs)) if x == "evaluations" else sorted(range(len(costs)), key=lambda i: (elapsed[i], i))
-    )
-    out, best = [], math.inf
-    for i in order:
+    # The improvements in evaluation order, for both x; against wall time, at the (non-decreasing)
+    # active second each improving trial finished.
+    out, best, at = [], math.inf, 0.0
+    for i in range(len(costs)):
         if statuses[i] == "complete" and costs[i] < best:
-            best = costs[i]
-            out.append((i + 1.0 if x == "evaluations" else elapsed[i], best))
+            best, at = costs[i], max(at, elapsed[i])
+            out.append((i + 1.0 if x == "evaluations" else at, best))
     return out
 
 

@@ -68,3 +68,27 @@ def test_one_trial_in_full(client: TestClient, keys: Keys) -> None:
     assert client.get(f"{API}/trials/99999", headers=keys.reader).status_code == 404
     assert client.get(f"{API}/trials/0", headers=keys.reader).status_code == 422
     assert client.get(f"{API}/trials/{ids[1]}", headers=keys.writer_only).status_code == 403
+
+
+def test_trial_costs_whole_then_downsampled_to_each_runs_extremes(client: TestClient, keys: Keys) -> None:
+    sid = client.post(f"{API}/studies", json=MINIMAL_SPEC, headers=keys.owner).json()["id"]
+    n = 103
+    costs: list[float | None] = [float((i * 37) % 101) + 1.0 for i in range(n)]
+    costs[50] = None  # pending: never drawn
+    add_trials(client.app.state.store, sid, costs)
+    url = f"{API}/studies/{sid}/trial-costs"
+    whole = client.get(url, headers=keys.reader).json()
+    done = [(i, c) for i, c in enumerate(costs) if c is not None]
+    assert whole["count"] == n - 1 and not whole["downsampled"]
+    assert list(zip(whole["number"], whole["cost"], strict=True)) == done
+    assert whole["elapsed_s"] == [0.5 * (i + 1) for i, _ in done]  # add_trials' active seconds
+    small = client.get(f"{url}?points=20", headers=keys.reader).json()
+    assert small["count"] == n - 1 and small["downsampled"] and len(small["number"]) <= 20
+    # Runs of ceil(103 / 10) = 11 numbers; each keeps its cheapest and its costliest trial.
+    want: set[tuple[int, float]] = set()
+    for start in range(0, n, 11):
+        run = [(i, c) for i, c in done if start <= i < start + 11]
+        want |= {min(run, key=lambda t: (t[1], t[0])), max(run, key=lambda t: (t[1], -t[0]))}
+    assert list(zip(small["number"], small["cost"], strict=True)) == sorted(want)
+    assert client.get(f"{url}?points=1", headers=keys.reader).status_code == 422
+    assert client.get(f"{API}/studies/999/trial-costs", headers=keys.reader).status_code == 404
