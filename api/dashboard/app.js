@@ -13,6 +13,15 @@ const ACTIONS = {
   pause: ["queued", "running"], resume: ["paused"], cancel: ["queued", "running", "paused"],
 };
 const PLOT_CONFIG = { responsive: true, displaylogo: false };
+// plotly.js (4.8 MB) is a deferred script placed after this one, so the first API requests go out
+// while the browser is still compiling it; drawing waits for it (deferred scripts have all run
+// when DOMContentLoaded fires).
+const plotlyReady = new Promise((resolve) => {
+  if (window.Plotly) resolve();
+  else window.addEventListener("DOMContentLoaded", () => resolve());
+});
+async function react(id, data, lay, config) { await plotlyReady; return Plotly.react(id, data, lay, config); }
+function purge(id) { if (window.Plotly) Plotly.purge(id); }
 
 function $(sel) { return document.querySelector(sel); }
 function fmt(v, digits = 2) {
@@ -129,7 +138,7 @@ function showView(view) {
   // Charts drawn while their view was hidden (or at another window size) take the width they
   // have now; plotly's own resize handler skips hidden plots.
   requestAnimationFrame(() => document.querySelectorAll(`#view-${view} .js-plotly-plot`).forEach((el) => {
-    if (el.offsetParent !== null) Plotly.Plots.resize(el);
+    if (el.offsetParent !== null && window.Plotly) Plotly.Plots.resize(el);
   }));
 }
 function setRoute(hash) { if (location.hash !== hash) history.pushState(null, "", hash); }
@@ -256,13 +265,14 @@ function showStudyHeader(s) {
 }
 
 async function openStudy(id, route = true) {
-  state.study = id;
+  state.study = id; state.studyStatus = null;
   if (route) setRoute(studyRoute());
   $("#study-detail").hidden = false;
-  try {
-    showStudyHeader(await api(`/studies/${id}`));
-  } catch (err) { showError(err.message); }
-  await Promise.all([drawConvergence(), drawBest()]);
+  // The header and both charts load in parallel (the first chart should not wait for the header).
+  await Promise.all([
+    api(`/studies/${id}`).then(showStudyHeader).catch((err) => showError(err.message)),
+    drawConvergence(), drawBest(),
+  ]);
   followEvents(id);
 }
 
@@ -282,7 +292,7 @@ async function drawConvergence() {
     const tx = x === "evaluations" ? tc.number.map((n) => n + 1) : tc.elapsed_s.map((e) => e ?? 0);
     const note = tc.downsampled ? ` (${tc.cost.length} of ${tc.count}: cheapest and costliest of each run)` : "";
     traces.push({
-      x: tx, y: tc.cost, mode: "markers", name: `each trial${note}`, type: tc.cost.length > 2000 ? "scattergl" : "scatter",
+      x: tx, y: tc.cost, mode: "markers", name: `each trial${note}`, type: "scatter",
       marker: { size: 4, color: "rgba(120,130,150,0.45)" }, customdata: tc.number,
       hovertemplate: "trial %{customdata}: %{y:.2f}<extra></extra>",
     });
@@ -301,7 +311,7 @@ async function drawConvergence() {
     const title = c.points.length
       ? `Convergence · ${c.evaluations_done} evaluations, ${c.improvements} improvement${c.improvements === 1 ? "" : "s"}`
       : "Convergence · no finished trial yet";
-    const el = await Plotly.react("plot-convergence", traces, layout(title, xTitleOf(x), "cost (lower is better)", {
+    const el = await react("plot-convergence", traces, layout(title, xTitleOf(x), "cost (lower is better)", {
       yaxis: costAxis(ys), xaxis: { title: { text: xTitleOf(x) }, range: [0, xmax * 1.02 || 1], automargin: true },
     }), PLOT_CONFIG);
     if (el && el.on && !el.dataset.clicks) {
@@ -345,7 +355,7 @@ async function drawBest() {
       marker: { color: "#1f5fbf" }, hovertemplate: "%{y}: %{x:.2f}<extra>best</extra>" });
     const title = evaluated ? `Cost decomposition · best ${fmt(b.cost)} vs ${base} ${fmt(b.baseline_cost)}`
       : `Cost decomposition · best ${fmt(b.cost)} (${b.baseline_note})`;
-    Plotly.react("plot-decomposition", traces, layout(title, "cost term (lower is better)", "", {
+    react("plot-decomposition", traces, layout(title, "cost term (lower is better)", "", {
       barmode: "group", yaxis: { autorange: "reversed", automargin: true },
     }), PLOT_CONFIG);
     const section = (label) => { const th = text("th", label); th.colSpan = 4; return row([th], "section"); };
@@ -362,7 +372,7 @@ async function drawBest() {
     $("#best-baseline").textContent = evaluated ? `baseline (${base})` : `baseline (${b.baseline_note})`;
   } catch (err) {
     if (ticket !== state.drawn.best) return;
-    Plotly.purge("plot-decomposition");
+    purge("plot-decomposition");
     body.replaceChildren();
     const td = text("td", err.status === 404 ? "no best trial yet" : err.message, "muted");
     td.colSpan = 4;
@@ -450,6 +460,7 @@ async function followEvents(id) {
     const reader = res.body.getReader();
     const decoder = new TextDecoder();
     let buf = "", lastRedraw = Date.now();
+    const wasOver = ["completed", "failed", "cancelled"].includes(state.studyStatus);
     for (;;) {
       const { value, done } = await reader.read();
       if (done) break;
@@ -474,7 +485,8 @@ async function followEvents(id) {
           // Extend the curve with the latest trials now and then, not only when a new best arrives.
           if (name === "progress" && Date.now() - lastRedraw > 5000) { lastRedraw = Date.now(); drawConvergence(); }
         }
-        if (name === "best" || name === "end") { drawConvergence(); drawBest(); }
+        // A study that had already finished when opened sends "end" at once: nothing new to draw.
+        if (name === "best" || (name === "end" && !wasOver)) { drawConvergence(); drawBest(); }
       }
     }
   } catch (err) { if (err.name !== "AbortError") $("#live").textContent = "live updates stopped (stream closed)"; }
@@ -514,7 +526,7 @@ async function compare() {
         text("td", fmt(p.best_cost), "num"), text("td", p.evaluations_done, "num"), text("td", duration(p.active_seconds), "num"),
         text("td", fmt(p.evaluations_per_s), "num"), text("td", c.improvements, "num")]));
     }
-    Plotly.react("plot-compare", traces, layout("Best cost so far", xTitleOf(x), "best cost (lower is better)", {
+    react("plot-compare", traces, layout("Best cost so far", xTitleOf(x), "best cost (lower is better)", {
       yaxis: costAxis(costs, "best cost (lower is better)"),
       legend: { orientation: "v", x: 1.02, y: 1 },
     }), PLOT_CONFIG);
@@ -569,7 +581,7 @@ function drawNoiseMap() {
   if (!nm) return;
   const z = nm[layer] || nm.spl_avg_db;
   const unit = layer.endsWith("dba") ? "dB(A)" : "dB";
-  Plotly.react("plot-noisemap", [
+  react("plot-noisemap", [
     { type: "heatmap", x: nm.x, y: nm.y, z, colorscale: "Viridis", colorbar: { title: { text: unit } },
       hovertemplate: "x %{x} m, y %{y} m: %{z:.1f} " + unit + "<extra></extra>" },
     { x: replay.track[0], y: replay.track[1], mode: "lines", line: { color: "#ff5a36", width: 2 }, name: "ground track" },
@@ -612,7 +624,7 @@ $("#rp-go").addEventListener("click", async () => {
     const wpLabels = tr.waypoints.map((_, i) => String(i + 1));
     replay.track = [col(tr.position, 0), col(tr.position, 1), col(tr.waypoints, 0), col(tr.waypoints, 1), wpLabels];
     const axis = (t) => ({ title: { text: t }, backgroundcolor: "#f3f5f9", showbackground: true });
-    Plotly.react("plot-trajectory", [
+    react("plot-trajectory", [
       { type: "scatter3d", mode: "lines", name: "flight", x: col(tr.position, 0), y: col(tr.position, 1), z: col(tr.position, 2),
         line: { width: 4, color: tr.t, colorscale: "Blues", cmin: -0.3 * tr.t[tr.t.length - 1] } },
       { type: "scatter3d", mode: "markers+text", name: "waypoints", x: col(tr.waypoints, 0), y: col(tr.waypoints, 1),
@@ -623,15 +635,15 @@ $("#rp-go").addEventListener("click", async () => {
         camera: { eye: { x: 1.5, y: -1.5, z: 0.9 } } },
     }), PLOT_CONFIG);
     const deg = (a, i) => a.map((r) => (r[i] * 180) / Math.PI);
-    Plotly.react("plot-attitude", ["roll", "pitch", "yaw"].map((n, i) => ({ x: tr.t, y: deg(tr.euler, i), name: n, mode: "lines", line: { width: 1.5 } })),
+    react("plot-attitude", ["roll", "pitch", "yaw"].map((n, i) => ({ x: tr.t, y: deg(tr.euler, i), name: n, mode: "lines", line: { width: 1.5 } })),
       layout("Attitude", "t [s]", "angle [deg]"), PLOT_CONFIG);
     const meanP = ev.indicators.mean_power_w;
-    Plotly.react("plot-power", [{ x: tr.t, y: tr.power, mode: "lines", name: "electrical power", line: { width: 1.5 } }],
+    react("plot-power", [{ x: tr.t, y: tr.power, mode: "lines", name: "electrical power", line: { width: 1.5 } }],
       layout(`Power · mean ${fmt(meanP, 0)} W`, "t [s]", "power [W]", {
         shapes: meanP ? [{ type: "line", xref: "paper", x0: 0, x1: 1, y0: meanP, y1: meanP, line: { dash: "dash", color: "#888" } }] : [],
       }), PLOT_CONFIG);
     const meanSwl = ev.indicators.mean_swl_db, meanSpl = ev.indicators.mean_spl_receivers_db;
-    Plotly.react("plot-swl", [{ x: tr.t, y: tr.swl_db, mode: "lines", name: "source SWL", line: { width: 1.5 } }],
+    react("plot-swl", [{ x: tr.t, y: tr.swl_db, mode: "lines", name: "source SWL", line: { width: 1.5 } }],
       layout(`Source sound power level · mean SWL ${fmt(meanSwl, 1)} dB · mean SPL at receivers ${fmt(meanSpl, 1)} dB`,
         "t [s]", "SWL [dB]", {
           shapes: meanSwl ? [{ type: "line", xref: "paper", x0: 0, x1: 1, y0: meanSwl, y1: meanSwl, line: { dash: "dash", color: "#888" } }] : [],
@@ -639,7 +651,7 @@ $("#rp-go").addEventListener("click", async () => {
     try {
       replay.nm = await api(`/evaluations/${ev.id}/noise-map`);
       drawNoiseMap();
-    } catch (err) { replay.nm = null; Plotly.purge("plot-noisemap"); status.textContent += ` · noise map: ${err.message}`; }
+    } catch (err) { replay.nm = null; purge("plot-noisemap"); status.textContent += ` · noise map: ${err.message}`; }
   } catch (err) { fail(err.message); }
   finally { go.disabled = false; }
 });

@@ -12,6 +12,8 @@ from api.present.trials import parse_fields, trial_public, trial_row
 from api.schemas.trials import TrialCostsPublic, TrialPublic, TrialsPublic, TrialStatus
 from services.store import queries
 from services.store.queries import TrialSort
+from services.studies.convergence import trial_costs
+from services.studies.service import StudyNotFound
 
 router = APIRouter(tags=["trials"], route_class=AuthFirstRoute)
 
@@ -67,12 +69,14 @@ def list_trial_costs(
     trial, so a study of 100,000 trials is drawn whole in a few thousand points.
     """
     with store.transaction() as session:
-        if queries.count_trials(session, study_id, None) is None:
-            raise NotFound(f"study {study_id} not found")
-        count, rows = queries.trial_costs(session, study_id, points)
+        try:
+            found = trial_costs(session, study_id, points)
+        except StudyNotFound:
+            raise NotFound(f"study {study_id} not found") from None
+    rows = found.rows
     return TrialCostsPublic(
-        count=count,
-        downsampled=len(rows) < count,
+        count=found.count,
+        downsampled=len(rows) < found.count,
         number=[r[0] for r in rows],
         cost=[r[1] for r in rows],
         elapsed_s=[r[2] for r in rows],

@@ -235,3 +235,43 @@ def convergence(
         improvements=len(steps),
         steps=downsample_steps(steps, points, x_end=x_end),
     )
+
+
+@dataclass(frozen=True)
+class TrialCosts:
+    """Every complete trial's (number, cost, active seconds), or each run's extremes past ``points``."""
+
+    count: int
+    rows: list[Improvement]
+
+
+_COSTS: OrderedDict[tuple[int, Any, int, int], TrialCosts] = OrderedDict()
+_COSTS_LOCK = threading.Lock()
+
+
+def trial_costs(session: Session, study_id: int, points: int = 4000) -> TrialCosts:
+    """The convergence scatter of a study (``queries.trial_costs``), cached while nothing finishes.
+
+    Complete trials are final, so the answer depends only on how many there are: it is kept per
+    (study, created_at, complete trials, points), and a finished study of 100,000 trials is
+    scanned once, not on every page load.
+
+    Raises:
+        StudyNotFound: no such study.
+    """
+    study = queries.convergence_head(session, study_id)
+    if study is None:
+        raise StudyNotFound(f"study {study_id} not found")
+    key = (study.id, study.created_at, int(study.n_complete), points)
+    with _COSTS_LOCK:
+        hit = _COSTS.get(key)
+        if hit is not None:
+            _COSTS.move_to_end(key)
+            return hit
+    count, rows = queries.trial_costs(session, study_id, points)
+    value = TrialCosts(count, rows)
+    with _COSTS_LOCK:
+        _COSTS[key] = value
+        while len(_COSTS) > 64:  # a few thousand rows each
+            _COSTS.popitem(last=False)
+    return value

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import pytest
+from sqlalchemy import update
 from fastapi.testclient import TestClient
 
 from hushtune.names import GAIN_NAMES
+from services.store.models import Study, Trial
 from tests.api.conftest import MINIMAL_SPEC, Keys
 from tests.api.helpers import GAINS, add_trials
 
@@ -90,5 +92,13 @@ def test_trial_costs_whole_then_downsampled_to_each_runs_extremes(client: TestCl
         run = [(i, c) for i, c in done if start <= i < start + 11]
         want |= {min(run, key=lambda t: (t[1], t[0])), max(run, key=lambda t: (t[1], -t[0]))}
     assert list(zip(small["number"], small["cost"], strict=True)) == sorted(want)
+    # The pending trial finishes (the counters move with it): the cached answer is not served again.
+    with client.app.state.store.transaction(write=True) as session:
+        session.execute(
+            update(Trial).where(Trial.study_id == sid, Trial.number == 50).values(status="complete", cost=0.5)
+        )
+        session.execute(update(Study).where(Study.id == sid).values(n_complete=Study.n_complete + 1))
+    again = client.get(url, headers=keys.reader).json()
+    assert again["count"] == n and (50, 0.5) in zip(again["number"], again["cost"], strict=True)
     assert client.get(f"{url}?points=1", headers=keys.reader).status_code == 422
     assert client.get(f"{API}/studies/999/trial-costs", headers=keys.reader).status_code == 404
