@@ -12,7 +12,9 @@ from navigation start (`performance.now()`, checked every animation frame):
 
 The first load (`cold`: the server's curve cache is empty) is reported, and the median of the
 following loads (a fresh browser context each, so nothing is cached in the page). Target: first
-chart under 1 s. Writes `benchmarks/results/dashboard.json`.
+chart under 1 s. For scale, `plotly_only_first_chart_ms`: an empty page that loads the same plotly.js
+and draws a 2-point chart (compiling the 4.8 MB bundle is the floor of any page that uses it).
+Writes `benchmarks/results/dashboard.json`.
 
 Run: `.venv/bin/python benchmarks/dashboard.py [--trials 100000] [--loads 5]`
 """
@@ -78,6 +80,29 @@ def load_once(browser: Any, base: str, key: str, study_id: int) -> tuple[float, 
         context.close()
 
 
+def plotly_floor(browser: Any, base: str) -> float:
+    """ms to a trivial 2-point chart on an empty page with the same plotly.js: the floor of any page."""
+    context = browser.new_context()
+    try:
+        page = context.new_page()
+        page.goto(f"{base}/health")  # same origin as the bundle, nothing else loaded
+        ms = page.evaluate(
+            """(src) => new Promise((ok) => {
+                 const t0 = performance.now(), s = document.createElement('script');
+                 s.src = src;
+                 s.onload = () => {
+                   const d = document.createElement('div');
+                   document.body.append(d);
+                   Plotly.newPlot(d, [{x: [1, 2], y: [1, 2]}]).then(() => ok(performance.now() - t0));
+                 };
+                 document.head.append(s); })""",
+            f"{base}/dashboard/static/plotly.min.js",
+        )
+        return float(ms)
+    finally:
+        context.close()
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=100_000)
@@ -104,6 +129,7 @@ def main() -> int:
             try:
                 cold = load_once(browser, base, key, study_id)
                 warm = [load_once(browser, base, key, study_id) for _ in range(args.loads)]
+                floor = [plotly_floor(browser, base) for _ in range(3)]
             finally:
                 browser.close()
     finally:
@@ -116,6 +142,7 @@ def main() -> int:
         "cold_time_to_interactive_ms": round(cold[1], 1),
         "max_time_to_first_chart_ms": round(max(w[0] for w in warm), 1),
         "reload_time_to_first_chart_ms": round(statistics.median(w[3] for w in warm), 1),
+        "plotly_only_first_chart_ms": round(statistics.median(floor), 1),
         "loads": args.loads,
         "trials_stored": args.trials,
         "trial_points_drawn": cold[2],
