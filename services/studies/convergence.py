@@ -42,6 +42,8 @@ class Convergence:
 
     Attributes:
         x: what the curve is against (``evaluations``: trial number + 1; ``wall_time``: active s).
+            Both have the same improvements (by trial number): against wall time each sits at the
+            active second its trial finished, non-decreasing, so the two views tell one story.
         evaluations_done: finished trials (complete + failed).
         improvements: strict improvements before downsampling.
         steps: the kept points; each a real improvement, except an optional final point at the
