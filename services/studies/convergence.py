@@ -42,6 +42,8 @@ class Convergence:
 
     Attributes:
         x: what the curve is against (``evaluations``: trial number + 1; ``wall_time``: active s).
+            Both have the same improvements (by trial number): against wall time each sits at the
+            active second its trial finished, non-decreasing, so the two views tell one story.
         evaluations_done: finished trials (complete + failed).
         improvements: strict improvements before downsampling.
         steps: the kept points; each a real improvement, except an optional final point at the
@@ -215,12 +217,18 @@ def convergence(
     study = queries.convergence_head(session, study_id)
     if study is None:
         raise StudyNotFound(f"study {study_id} not found")
-    rows, last_done = _all_improvements(session, study, x)
+    # Both views show the same improvements (those in evaluation order), so their counts and
+    # steps agree; against wall time each sits at the active second its trial finished, kept
+    # non-decreasing (a trial finishing before an earlier-numbered one is placed with it).
+    rows, last_done = _all_improvements(session, study, "evaluations")
     if x == "evaluations":
         steps = [Step(n + 1.0, c, n) for n, c, _ in rows]
         x_end = float(last_done) + 1.0 if rows and last_done is not None else None
     else:
-        steps = [Step(float(e or 0.0), c, n) for n, c, e in rows]
+        steps, at = [], 0.0
+        for n, c, e in rows:
+            at = max(at, float(e or 0.0))
+            steps.append(Step(at, c, n))
         x_end = float(study.active_seconds or 0.0) if rows else None
     return Convergence(
         study_id=study_id,
@@ -229,3 +237,43 @@ def convergence(
         improvements=len(steps),
         steps=downsample_steps(steps, points, x_end=x_end),
     )
+
+
+@dataclass(frozen=True)
+class TrialCosts:
+    """Every complete trial's (number, cost, active seconds), or each run's extremes past ``points``."""
+
+    count: int
+    rows: list[Improvement]
+
+
+_COSTS: OrderedDict[tuple[int, Any, int, int], TrialCosts] = OrderedDict()
+_COSTS_LOCK = threading.Lock()
+
+
+def trial_costs(session: Session, study_id: int, points: int = 4000) -> TrialCosts:
+    """The convergence scatter of a study (``queries.trial_costs``), cached while nothing finishes.
+
+    Complete trials are final, so the answer depends only on how many there are: it is kept per
+    (study, created_at, complete trials, points), and a finished study of 100,000 trials is
+    scanned once, not on every page load.
+
+    Raises:
+        StudyNotFound: no such study.
+    """
+    study = queries.convergence_head(session, study_id)
+    if study is None:
+        raise StudyNotFound(f"study {study_id} not found")
+    key = (study.id, study.created_at, int(study.n_complete), points)
+    with _COSTS_LOCK:
+        hit = _COSTS.get(key)
+        if hit is not None:
+            _COSTS.move_to_end(key)
+            return hit
+    count, rows = queries.trial_costs(session, study_id, points)
+    value = TrialCosts(count, rows)
+    with _COSTS_LOCK:
+        _COSTS[key] = value
+        while len(_COSTS) > 64:  # a few thousand rows each
+            _COSTS.popitem(last=False)
+    return value
