@@ -34,6 +34,7 @@ from typing import Any
 
 from services.cli import CliError, _args
 from services.cli._common import add_db_argument, open_database, settings_for
+from services.cli._drive import ProgressBar, drive_until_done
 from services.cli._signals import Shutdown, add_grace_argument, grace_seconds
 
 PAPER_ALGORITHMS = ("gwo", "pso", "ga", "bo", "sac", "td3")
@@ -205,33 +206,10 @@ def _find_or_create(store: Any, config: dict[str, Any], name: str) -> tuple[int,
     return cid, ids, bool(found)
 
 
-class _Bar:
-    """One tqdm line per study on stderr: evaluations, best cost, evaluations/s."""
-
-    def __init__(self, label: str, total: int | None, enabled: bool) -> None:
-        self.bar: Any = None
-        if enabled:
-            from tqdm import tqdm
-
-            self.bar = tqdm(total=total, desc=label, unit="eval", dynamic_ncols=True, file=sys.stderr)
-
-    def update(self, progress: Any) -> None:
-        if self.bar is None:
-            return
-        self.bar.n = progress.n_done
-        best = "-" if progress.best_cost is None else f"{progress.best_cost:.4g}"
-        self.bar.set_postfix_str(f"best={best} {progress.evals_per_s:.1f} eval/s")
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
-
-
 def _drive_all(store: Any, scheduler: Any, study_ids: list[int], quiet: bool, progress: bool) -> bool:
     """Drive every unfinished study of the campaign in turn; False when stopped by a signal."""
-    from hushtune.names import FINAL_STUDY_STATUSES, RUNNABLE_STUDY_STATUSES, StudyStatus
+    from hushtune.names import FINAL_STUDY_STATUSES, StudyStatus
     from services.store import queries
-    from services.studies.scheduler import Driven
     from services.studies.service import resume_study
 
     for sid in study_ids:
@@ -242,22 +220,15 @@ def _drive_all(store: Any, scheduler: Any, study_ids: list[int], quiet: bool, pr
             if study.status == StudyStatus.PAUSED:
                 resume_study(s, sid)
             label, total = study.name.rsplit("-", 2)[-2:], study.max_evaluations
-        bar = _Bar(" ".join(label), total, enabled=progress)
+        bar = ProgressBar(total, enabled=progress, label=" ".join(label))
         scheduler.on_progress = bar.update
-        waited = False
+
+        def on_wait(sid: int = sid) -> None:
+            if not quiet:
+                print(f"study {sid}: waiting for the previous run's lease to expire...", file=sys.stderr)
+
         try:
-            while True:
-                outcome = scheduler.drive(sid)
-                if outcome != Driven.NOT_ACQUIRED or scheduler.stop_event.is_set():
-                    break
-                with store.transaction() as s:
-                    current = queries.get_study(s, sid)
-                    if current is None or current.status not in RUNNABLE_STUDY_STATUSES:
-                        break  # another process finished (or paused) it meanwhile
-                if not waited and not quiet:
-                    print(f"study {sid}: waiting for the previous run's lease to expire...", file=sys.stderr)
-                    waited = True
-                scheduler.stop_event.wait(1.0)
+            drive_until_done(store, scheduler, sid, on_wait)
         finally:
             bar.close()
         if scheduler.stop_event.is_set():

@@ -29,6 +29,7 @@ from services.cli._common import (
     settings_for,
     status_text,
 )
+from services.cli._drive import ProgressBar, drive_until_done
 from services.cli._scenario import add_scenario_arguments, scenario_fields
 from services.cli._signals import Shutdown, add_grace_argument, grace_seconds
 from services.gains import named
@@ -173,34 +174,11 @@ def _warm_start(args: argparse.Namespace) -> Any:
     return source.value
 
 
-class _Bar:
-    """A one-line progress display: evaluations, evaluations/s, best cost, ETA (tqdm on stderr)."""
-
-    def __init__(self, total: int | None, enabled: bool) -> None:
-        self.enabled = enabled
-        self.bar: Any = None
-        if enabled:
-            from tqdm import tqdm
-
-            self.bar = tqdm(total=total, unit="eval", dynamic_ncols=True, file=sys.stderr, smoothing=0.1)
-
-    def update(self, progress: Any) -> None:
-        if self.bar is None:
-            return
-        self.bar.n = progress.n_done
-        best = "-" if progress.best_cost is None else f"{progress.best_cost:.4g}"
-        self.bar.set_postfix_str(f"best={best} {progress.evals_per_s:.1f} eval/s failed={progress.n_failed}")
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
-
-
 def handle(args: argparse.Namespace) -> int:
-    from hushtune.names import FINAL_STUDY_STATUSES, RUNNABLE_STUDY_STATUSES, StudyStatus
+    from hushtune.names import FINAL_STUDY_STATUSES, StudyStatus
     from services.catalog import prepare_warm_starts
     from services.executors import make_executor
-    from services.store import StoreError, queries
+    from services.store import StoreError
     from services.studies.scheduler import Driven, Scheduler
     from services.studies.service import create_study, find_resumable, resume_study
 
@@ -237,7 +215,7 @@ def handle(args: argparse.Namespace) -> int:
         print(f"resuming study {study_id} ({name})", file=sys.stderr)
     announce_compile(settings)
     executor = make_executor(settings, workers=args.workers)
-    bar = _Bar(total, enabled=not (args.json or args.no_progress))
+    bar = ProgressBar(total, enabled=not (args.json or args.no_progress))
     scheduler = Scheduler(
         store,
         executor,
@@ -249,21 +227,13 @@ def handle(args: argparse.Namespace) -> int:
         pause_on_stop=True,
     )
     shutdown = Shutdown(grace, scheduler.stop, on_force=getattr(executor, "kill", None)).install()
-    waited = False
+
+    def on_wait() -> None:
+        if not args.json:
+            print("waiting for the previous run's lease to expire...", file=sys.stderr)
+
     try:
-        while True:
-            outcome = scheduler.drive(study_id)
-            if outcome != Driven.NOT_ACQUIRED or scheduler.stop_event.is_set():
-                break
-            with store.transaction() as s:
-                current = queries.get_study(s, study_id)
-                if current is None or current.status not in RUNNABLE_STUDY_STATUSES:
-                    outcome = Driven(current.status) if current is not None else Driven.FAILED
-                    break  # another process finished (or paused) it meanwhile
-            if not waited and not args.json:
-                print("waiting for the previous run's lease to expire...", file=sys.stderr)
-                waited = True
-            scheduler.stop_event.wait(1.0)
+        outcome = drive_until_done(store, scheduler, study_id, on_wait)
     finally:
         bar.close()
         executor.close()
