@@ -12,16 +12,16 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from api.schemas.common import Page, PublicModel
-from hushtune.limits import INT32_MAX
 from hushtune.names import EvaluationStatus
 from services.jobs.queries import MAX_SEEDS as MAX_EVALUATION_SEEDS
+from services.jobs.queries import check_seeds
 from services.studies.spec import (
-    MAX_WAYPOINTS,
     CostWeights,
     MissionName,
     MissionWaypoints,
     TurbulenceSpec,
     WaypointSpec,
+    check_waypoint_count,
     mission_input,
 )
 
@@ -52,19 +52,13 @@ class EvaluationCreate(BaseModel):
     @field_validator("mission")
     @classmethod
     def _waypoint_count(cls, value: str | list[WaypointSpec]) -> str | list[WaypointSpec]:
-        if isinstance(value, list) and not 1 <= len(value) <= MAX_WAYPOINTS:
-            raise ValueError(f"a mission needs 1 to {MAX_WAYPOINTS} waypoints, got {len(value)}")
-        return value
+        return check_waypoint_count(value)
 
     @field_validator("seeds")
     @classmethod
     def _seed_range(cls, value: list[int]) -> list[int]:
-        for i, s in enumerate(value):
-            if not 0 <= s <= INT32_MAX:
-                raise ValueError(f"seeds[{i}] must be in [0, 2^31 - 1]")
-        if len(set(value)) != len(value):
-            raise ValueError("seeds must be distinct")
-        return value
+        # The service's own rule, applied here too so that the 422 comes before any lookup.
+        return check_seeds(value)
 
 
 class EvaluationIndicators(PublicModel):

@@ -208,6 +208,13 @@ class MissionWaypoints(_Strict):
     description: str | None = None
 
 
+def check_waypoint_count(value: Any) -> Any:
+    """A mission value, refused when it is a waypoint list of 0 or more than ``MAX_WAYPOINTS``."""
+    if isinstance(value, list) and not 1 <= len(value) <= MAX_WAYPOINTS:
+        raise ValueError(f"a mission needs 1 to {MAX_WAYPOINTS} waypoints, got {len(value)}")
+    return value
+
+
 def mission_input(value: Any) -> Any:
     """The one mission format, normalized: ``{"waypoints": [...]}`` becomes its waypoint list.
 
@@ -341,9 +348,7 @@ class StudySpec(_Strict):
     @field_validator("mission")
     @classmethod
     def _check_mission(cls, value: Any) -> Any:
-        if isinstance(value, list) and not 1 <= len(value) <= MAX_WAYPOINTS:
-            raise ValueError(f"a mission needs 1 to {MAX_WAYPOINTS} waypoints, got {len(value)}")
-        return value
+        return check_waypoint_count(value)
 
     @property
     def effective_batch_size(self) -> int:
