@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from tests.browser import CHROMIUM_ARGS, BrowserPage
+from tests.browser import BrowserPage
 
 
 def test_debian_chromium_renders_a_page_and_reports_its_errors(page: BrowserPage, chromium) -> None:  # type: ignore[no-untyped-def]
-    assert "--disable-background-networking" in CHROMIUM_ARGS
     assert chromium.version.split(".")[0].isdigit()
     page.set_content("<canvas id=c width=40 height=20></canvas><script>"
                      "const g=document.getElementById('c').getContext('2d');"

@@ -11,7 +11,7 @@ from sqlalchemy import select
 
 from services.store import open_store
 from services.store.models import Study, Trial
-from services.studies.testing import REPO, hushtune, python_env, wait_for
+from services.studies.testing import REPO, evaluations_done, hushtune, python_env, wait_for
 
 
 @pytest.mark.fault
@@ -39,19 +39,9 @@ def test_sigint_pauses_and_rerun_resumes_the_same_study(tmp_path) -> None:  # ty
     ]
     proc = hushtune(*args, env=python_env(), log=tmp_path / "first.log")
 
-    def n_done() -> int:
-        try:
-            store = open_store(url)
-        except Exception:
-            return 0
-        with store.transaction() as s:
-            st = s.scalar(select(Study))
-            n = 0 if st is None else st.n_done
-        store.dispose()
-        return n
-
     try:
-        assert wait_for(lambda: n_done() >= 8, timeout=90, step=0.05), (tmp_path / "first.log").read_text()
+        progressed = wait_for(lambda: evaluations_done(url) >= 8, timeout=90, step=0.05)
+        assert progressed, (tmp_path / "first.log").read_text()
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=60) == 130
     finally:

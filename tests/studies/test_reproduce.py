@@ -15,7 +15,7 @@ from sqlalchemy import func, select
 from services.store import open_store
 from services.store.models import Campaign, Study, Trial
 from services.studies import paper_values
-from services.studies.testing import REPO, hushtune, python_env, wait_for
+from services.studies.testing import REPO, evaluations_done, hushtune, python_env, wait_for
 
 
 def _run(*args: str, timeout: float = 180) -> subprocess.CompletedProcess[str]:
@@ -131,21 +131,8 @@ def test_sigint_pauses_the_campaign_and_the_same_command_resumes_it(tmp_path: Pa
     ]
     proc = hushtune("reproduce", *args, "--no-progress", env=python_env(), log=tmp_path / "first.log")
 
-    def first_done() -> int:
-        try:
-            store = open_store(url)
-        except Exception:
-            return 0
-        try:
-            with store.transaction() as s:
-                return int(s.scalar(select(Study.n_complete).order_by(Study.id).limit(1)) or 0)
-        except Exception:
-            return 0
-        finally:
-            store.dispose()
-
     try:
-        assert wait_for(lambda: first_done() >= 6, timeout=90, step=0.05), (
+        assert wait_for(lambda: evaluations_done(url) >= 6, timeout=90, step=0.05), (
             tmp_path / "first.log"
         ).read_text()
         proc.send_signal(signal.SIGINT)
