@@ -16,7 +16,7 @@ from hushtune.errors import FieldError
 from hushtune.names import GAIN_NAMES, N_GAINS
 
 MAX_GAIN = 1e6
-"""Largest gain accepted (``services.studies.spec.MAX_GAIN``)."""
+"""Largest gain accepted anywhere (warm starts, search boxes, stored controllers)."""
 
 
 def named(gains: Sequence[float]) -> dict[str, float]:

@@ -6,10 +6,10 @@ from collections import Counter
 from collections.abc import Sequence
 from typing import Any
 
-from api.gains import to_named
 from api.schemas.campaigns import AlgorithmTiming, CampaignPublic, CampaignSummary, CaseResult
 from api.schemas.controllers import ControllerPublic
 from api.schemas.missions import MissionPublic
+from services.gains import named as to_named
 from services.studies.campaigns import Summary
 
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from typing import Any
 
-from api.gains import to_named
 from api.schemas.studies import (
     BestPublic,
     ConvergencePoint,
@@ -15,6 +14,7 @@ from api.schemas.studies import (
     StudySummary,
     TermComparison,
 )
+from services.gains import named as to_named
 from services.studies.convergence import Convergence
 from services.studies.results import BestAgainstBaseline, Comparison, study_progress
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from api.gains import to_named
 from api.schemas.trials import TRIAL_ROW_FIELDS, TrialPublic, TrialRow, TrialTimings
 from hushtune.errors import FieldError
 from hushtune.names import METRIC_NAMES, TERM_NAMES
+from services.gains import named as to_named
 
 DEFAULT_FIELDS = ("id", "number", "generation", "status", "cost", "completed_at")
 

@@ -43,8 +43,6 @@ _INDICATORS = (
     ("peak_swl_db", "peak source SWL", "dB"),
     ("vinf_clamped_steps", "V_inf clamped steps", ""),
 )
-MAX_GAIN = 1e6
-"""Largest gain accepted (the cap of a warm start, ``services.studies.spec.MAX_GAIN``)."""
 
 
 def _study_ref(value: str) -> int:
@@ -87,16 +85,15 @@ def register(subparsers: Any) -> None:
 
 
 def check_gains(data: Any, where: str) -> np.ndarray:
-    """A 15-vector of finite gains in [0, 1e6]; raises ``CliError`` naming ``where``."""
-    from sim.gains import GAIN_NAMES, N_GAINS
+    """A gain set (15 numbers or ``{name: value}``), each in [0, 1e6]; ``CliError`` naming ``where``."""
+    from hushtune.errors import FieldError
+    from services.gains import as_vector
 
-    if not isinstance(data, list) or len(data) != N_GAINS or not all(
-            isinstance(v, int | float) and not isinstance(v, bool) for v in data):
-        raise CliError(f"{where}: need a list of {N_GAINS} numbers in the order {', '.join(GAIN_NAMES)}")
-    for name, v in zip(GAIN_NAMES, data, strict=True):
-        if not (np.isfinite(v) and 0.0 <= v <= MAX_GAIN):
-            raise CliError(f"{where}: {name} must be a finite number in [0, {MAX_GAIN:g}], got {v!r}")
-    return np.array(data, dtype=np.float64)
+    try:
+        return np.array(as_vector(data), dtype=np.float64)
+    except FieldError as exc:
+        name = exc.field.removeprefix("gains").lstrip(".")
+        raise CliError(f"{where}: {name}: {exc.reason}" if name else f"{where}: {exc.reason}") from None
 
 
 def _parse_gains(source: _gains.GainsSource, store: Any = None) -> np.ndarray:

@@ -54,11 +54,11 @@ from hushtune.names import (
     N_GAINS,
     TERM_NAMES,
 )
+from services.gains import MAX_GAIN
 
 MAX_EVALUATIONS = 1_000_000
 MAX_ACTIVE_SECONDS = 30 * 86_400.0
 MAX_BATCH_SIZE = 1024
-MAX_GAIN = 1e6
 MAX_SETTINGS_ITEMS = 64
 POPULATION_ALGORITHMS = ("ga", "pso", "gwo", "cmaes")
 DEFAULT_POPULATION = 30
