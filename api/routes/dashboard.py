@@ -9,6 +9,7 @@ cannot send headers).
 
 from __future__ import annotations
 
+import re
 from functools import cache
 from importlib import resources
 from pathlib import Path
@@ -22,6 +23,9 @@ from api.errors import NotFound
 router = APIRouter(include_in_schema=False, route_class=AuthFirstRoute)
 
 _STATIC = Path(__file__).resolve().parent.parent / "dashboard"
+# The page's own files: its ES modules and style sheet, by plain names only (no path can escape _STATIC).
+_NAME = re.compile(r"[a-z][a-z0-9_-]*\.(js|css)")
+_MEDIA = {".js": "text/javascript", ".css": "text/css"}
 _SECURITY_HEADERS = {
     "Content-Security-Policy": "default-src 'self'; style-src 'self' 'unsafe-inline'; img-src 'self' data:; "
     "script-src 'self' 'unsafe-eval'",
@@ -56,7 +60,7 @@ def dashboard_static(name: str) -> Response:
         return FileResponse(
             plotly_js_path(), media_type="text/javascript", headers={"Cache-Control": "max-age=86400"}
         )
-    allowed = {"app.js": "text/javascript", "style.css": "text/css"}
-    if name not in allowed:
+    media = _MEDIA.get(Path(name).suffix)
+    if media is None or not _NAME.fullmatch(name) or not (_STATIC / name).is_file():
         raise NotFound(f"no dashboard file {name!r}")
-    return FileResponse(_STATIC / name, media_type=allowed[name], headers={"Cache-Control": "no-cache"})
+    return FileResponse(_STATIC / name, media_type=media, headers={"Cache-Control": "no-cache"})

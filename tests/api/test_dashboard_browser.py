@@ -171,8 +171,10 @@ def test_every_view_draws_its_data_in_chromium(  # type: ignore[no-untyped-def]
         _check_gains(page, best["gains"], tmp_path)
         shots.take("study")
 
-        # A clicked trial shows its own gains.
-        page.evaluate("showTrialGains(7)")
+        # A clicked trial shows its own gains (the click event plotly emits for trial 7's dot).
+        page.evaluate(
+            "document.getElementById('plot-convergence').emit('plotly_click', {points: [{customdata: 7}]})"
+        )
         page.wait_for_function("document.querySelector('#gains-of').textContent.startsWith('trial 7')")
         url = f"{base}/api/v1/studies/{done}/trials?offset=7&limit=1&fields=number,gains"
         trial7 = httpx.get(url, headers=h).json()

@@ -23,7 +23,7 @@ from tests.api.conftest import MINIMAL_SPEC, Keys
 from tests.api.helpers import GAINS, add_trials, store_baseline
 
 API = "/api/v1"
-PAGES = ("/", "/dashboard", "/dashboard/static/app.js", "/dashboard/static/style.css", "/docs", "/health")
+PAGES = ("/", "/dashboard", "/dashboard/static/main.js", "/dashboard/static/style.css", "/docs", "/health")
 
 
 def snapshot(store: Store) -> dict[str, list[tuple[Any, ...]]]:

@@ -42,7 +42,7 @@ def test_dashboard_serves_page_script_and_packaged_plotly(client: TestClient) ->
     assert client.get("/").url.path == "/dashboard"
     js = client.get("/dashboard/static/plotly.min.js")
     assert js.status_code == 200 and js.content == plotly_js_path().read_bytes()
-    assert client.get("/dashboard/static/app.js").status_code == 200
+    assert client.get("/dashboard/static/main.js").status_code == 200
     assert client.get("/dashboard/static/../settings.py").status_code == 404
     assert client.get("/dashboard/static/secret.py").status_code == 404
 
