@@ -55,6 +55,7 @@ def create_app(settings: ApiSettings | None = None, store: Store | None = None) 
         The ASGI application.
     """
     from api.routes import (
+        algorithms,
         campaigns,
         controllers,
         dashboard,
@@ -98,7 +99,7 @@ def create_app(settings: ApiSettings | None = None, store: Store | None = None) 
     app.state.streams = StreamSlots(settings.api_max_streams_per_key)
     install_error_handlers(app)
 
-    for module in (studies, trials, campaigns, controllers, evaluations, missions):
+    for module in (studies, trials, campaigns, controllers, evaluations, missions, algorithms):
         app.include_router(module.router, prefix=API_PREFIX, responses=COMMON_RESPONSES)
     app.include_router(system.router)
     app.include_router(dashboard.router)
@@ -111,7 +112,7 @@ def create_app(settings: ApiSettings | None = None, store: Store | None = None) 
         app.add_middleware(
             CORSMiddleware,
             allow_origins=settings.api_cors_origins,
-            allow_methods=["GET", "POST", "DELETE"],
+            allow_methods=["GET", "POST", "PATCH", "DELETE"],
             allow_headers=["Authorization", "Content-Type", "X-Request-ID"],
             expose_headers=["X-Request-ID", "Retry-After"],
         )

@@ -182,6 +182,23 @@ def delete_controller(session: Session, controller_id: int) -> None:
     session.delete(row)
 
 
+def set_controller_note(session: Session, controller_id: int, note: str) -> Controller:
+    """Replace a controller's note.
+
+    Raises:
+        FieldError: naming ``note`` (:func:`services.studies.spec.check_note`).
+        NotFoundError: no such controller.
+    """
+    from services.studies.spec import check_note
+
+    check_note(note)
+    row = queries.get_controller(session, controller_id)
+    if row is None:
+        raise NotFoundError(f"controller {controller_id} not found")
+    row.note = note
+    return row
+
+
 def save_ziegler_nichols(session: Session, gains: Sequence[float], description: str = "") -> Controller:
     """Store (or replace) the automated Ziegler-Nichols gains as controller ``ziegler-nichols``.
 

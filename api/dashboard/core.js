@@ -97,7 +97,9 @@ export function costAxis(values, title = "cost (lower is better)") {
 export function xTitleOf(x) { return x === "evaluations" ? "evaluations" : "active wall time [s]"; }
 
 export class ApiError extends Error {
-  constructor(status, code, message) { super(`${status} ${code}: ${message}`); this.status = status; }
+  constructor(status, code, message, fields) {
+    super(`${status} ${code}: ${message}`); this.status = status; this.fields = fields || [];  // fields: a 422's [{field, reason}]
+  }
 }
 
 export async function api(path, options = {}) {
@@ -116,7 +118,7 @@ export async function api(path, options = {}) {
     const scope = (options.method || "GET") === "GET" ? "read" : "read,write";
     if (res.status === 401) msg += ` — paste an API key with the ${scope.replace(",", " and ")} scope${scope === "read" ? "" : "s"} above (hushtune apikey create --name NAME --scopes ${scope})`;
     if (res.status === 403) msg += " — this needs a key with the write scope that owns the study (or an admin key)";
-    throw new ApiError(res.status, err.code || "", msg);
+    throw new ApiError(res.status, err.code || "", msg, err.fields);
   }
   return data;
 }
@@ -170,4 +172,13 @@ export function download(name, body, type = "application/json") {
   a.href = URL.createObjectURL(new Blob([body], { type }));
   a.download = name; document.body.append(a); a.click(); a.remove();
   setTimeout(() => URL.revokeObjectURL(a.href), 1000);
+}
+// A study's progress as a bar and "done/budget" (evaluations), for tables of studies.
+export function progressBar(p) {
+  const td = document.createElement("td");
+  const outer = document.createElement("span"); outer.className = "bar";
+  const inner = document.createElement("span"); inner.style.width = Math.round(100 * (p.fraction || 0)) + "%";
+  outer.append(inner);
+  td.append(outer, text("span", ` ${p.evaluations_done}/${p.max_evaluations ?? "∞"}`, "muted"));
+  return td;
 }

@@ -4,6 +4,8 @@ import { $, applyRoute, navigate, state } from "./core.js";
 import { refreshStudies } from "./studies.js";
 import "./compare.js";
 import "./replay.js";
+import "./campaigns.js";
+import "./create.js";
 
 // hashchange also fires on Back/Forward over the entries setRoute pushed (their fragments differ).
 window.addEventListener("hashchange", applyRoute);

@@ -3,6 +3,7 @@ import {
   $, API, COUNT_TERM, PLOT_CONFIG, api, costAxis, download, duration, fmt, fmtCount, layout, purge, react,
   registerView, row, setRoute, showAuth, showError, state, text, xTitleOf,
 } from "./core.js";
+import { studyNote } from "./notes.js";
 
 // Which study transitions make sense from which status (the API answers 409 to the others).
 const ACTIONS = {
@@ -69,6 +70,7 @@ function showStudyHeader(s) {
   document.querySelectorAll("#study-detail [data-action]").forEach((b) => {
     b.disabled = !ACTIONS[b.dataset.action].includes(s.status);
   });
+  studyNote(s);
 }
 
 export async function openStudy(id, route = true) {

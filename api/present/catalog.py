@@ -25,6 +25,7 @@ def controller_public(c: Any) -> ControllerPublic:
         cost=c.cost,
         owner_key_id=c.owner_key_id,
         created_at=c.created_at,
+        note=c.note or "",
     )
 
 

@@ -71,6 +71,7 @@ def study_public(study: Any, best_trial_number: int | None = None) -> StudyPubli
         finished_at=study.finished_at,
         progress=progress(study, best_trial_number),
         spec=study.spec,
+        note=study.note or "",
         links=study_links(study.id),
     )
 

@@ -8,12 +8,19 @@ from fastapi import APIRouter, Query, Response
 
 from api.deps import AuthFirstRoute, CampaignId, OwnedCampaign, ReadKey, SettingsDep, StoreDep, WriteKey
 from api.present.catalog import campaign_public, summary_public
-from api.schemas.campaigns import CampaignCreate, CampaignPublic, CampaignsPublic, CampaignSummary
+from api.schemas.campaigns import (
+    CampaignCreate,
+    CampaignPublic,
+    CampaignsPublic,
+    CampaignSummary,
+    PaperTablesPublic,
+)
 from services import catalog
 from services.store import queries
 from services.store.db import Store
 from services.studies import campaigns
 from services.studies import service as studies
+from services.studies.paper_tables import format_tables
 
 router = APIRouter(prefix="/campaigns", tags=["campaigns"], route_class=AuthFirstRoute)
 
@@ -101,6 +108,23 @@ def campaign_summary(campaign_id: CampaignId, store: StoreDep, principal: ReadKe
     """Best cost per algorithm and case (paper Table 4), seconds per evaluation and overhead (Table 5)."""
     with store.transaction() as session:
         return summary_public(campaigns.summary(session, campaign_id))
+
+
+@router.get("/{campaign_id}/paper-tables", response_model=PaperTablesPublic)
+def campaign_paper_tables(campaign_id: CampaignId, store: StoreDep, principal: ReadKey) -> PaperTablesPublic:
+    """Tables 4-7 with the paper's numbers beside ours, as `hushtune reproduce` stored and printed them.
+
+    404 for a campaign that `hushtune reproduce` did not make, or whose studies have not all finished.
+    """
+    with store.transaction() as session:
+        stored = campaigns.paper_tables(session, campaign_id)
+    return PaperTablesPublic(
+        campaign_id=campaign_id,
+        name=str(stored.get("name", "")),
+        config=dict(stored.get("config") or {}),
+        tables=stored["tables"],
+        text=format_tables(stored["tables"]),
+    )
 
 
 def _transition(store: Store, campaign_id: int, action: str) -> CampaignPublic:

@@ -9,6 +9,7 @@ from fastapi import APIRouter, Query, Response
 from api.deps import AuthFirstRoute, ControllerId, OwnedController, ReadKey, StoreDep, WriteKey
 from api.errors import NotFound
 from api.present.catalog import controller_public
+from api.schemas.common import NotePatch
 from api.schemas.controllers import ControllerCreate, ControllerPublic, ControllersPublic
 from services import catalog
 from services.gains import as_vector
@@ -62,6 +63,13 @@ def create_controller(
         )
     response.headers["Location"] = f"/api/v1/controllers/{row.id}"
     return controller_public(row)
+
+
+@router.patch("/{controller_id}", response_model=ControllerPublic)
+def patch_controller(body: NotePatch, controller: OwnedController, store: StoreDep) -> ControllerPublic:
+    """Change a controller's note (owner or admin)."""
+    with store.transaction(write=True) as session:
+        return controller_public(catalog.set_controller_note(session, controller.id, body.note))
 
 
 @router.delete("/{controller_id}", status_code=204, response_class=Response)

@@ -12,6 +12,7 @@ from api.errors import TooMany
 from api.limits import SlotStream, StreamSlots
 from api.present.events import study_stream
 from api.present.studies import best_public, convergence_public, study_public, study_summary
+from api.schemas.common import NotePatch
 from api.schemas.studies import (
     BestPublic,
     ConvergencePublic,
@@ -106,6 +107,15 @@ def get_study(study_id: StudyId, store: StoreDep, principal: ReadKey) -> StudyPu
         study = studies.get_study(session, study_id)
         number = queries.trial_number(session, study.best_trial_id)
     return study_public(study, number)
+
+
+@router.patch("/{study_id}", response_model=StudyPublic)
+def patch_study(body: NotePatch, study: OwnedStudy, store: StoreDep) -> StudyPublic:
+    """Change a study's note (owner or admin; any status)."""
+    with store.transaction(write=True) as session:
+        updated = studies.set_study_note(session, study.id, body.note)
+        number = queries.trial_number(session, updated.best_trial_id)
+        return study_public(updated, number)
 
 
 @router.post("/{study_id}/pause", response_model=StudyPublic)

@@ -93,3 +93,17 @@ class CampaignSummary(PublicModel):
     algorithms: list[str]
     best_cost: list[CaseResult]
     timing: list[AlgorithmTiming]
+
+
+class PaperTablesPublic(PublicModel):
+    """Paper Tables 4-7 of a `hushtune reproduce` campaign (``services.studies.paper_tables``).
+
+    ``tables`` holds the rows (`build_tables`: every value of ours beside the paper's, null where
+    the paper has none); ``text`` is the same tables as the command prints them.
+    """
+
+    campaign_id: int
+    name: str
+    config: dict = Field(description="What defines the campaign: algorithms, cases, evaluations, seed.")
+    tables: dict = Field(description="table4 (best costs), table5 (timing), table6/7 (unseen mission).")
+    text: str = Field(description="The tables as `hushtune reproduce` prints them.")

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from services.studies.spec import Description
+
 
 class PublicModel(BaseModel):
     """Base of response schemas: built from ORM rows or dicts, never with unknown keys."""
@@ -27,3 +29,11 @@ class Message(PublicModel):
     """A short confirmation."""
 
     message: str
+
+
+class NotePatch(BaseModel):
+    """What the owner of a study or controller may change after creating it: its note."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    note: Description = Field(description="Free text of up to 2000 characters (tab and newlines allowed).")

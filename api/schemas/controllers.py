@@ -66,6 +66,7 @@ class ControllerPublic(PublicModel):
     cost: float | None
     owner_key_id: int | None
     created_at: dt.datetime
+    note: str = Field("", description="The owner's free-text note (`PATCH /controllers/{id}`).")
 
 
 class ControllersPublic(Page):

@@ -71,6 +71,7 @@ class StudyPublic(PublicModel):
     finished_at: dt.datetime | None
     progress: StudyProgress
     spec: dict[str, Any] = Field(description="The validated StudySpec, every default filled in.")
+    note: str = Field("", description="The owner's free-text note (`PATCH /studies/{id}`).")
     links: StudyLinks
 
 

@@ -332,6 +332,7 @@ def handle(args: argparse.Namespace) -> int:
     from hushtune.names import FINAL_STUDY_STATUSES
     from services.executors import make_executor
     from services.store import queries
+    from services.studies import campaigns
     from services.studies.paper_tables import build_tables, format_tables
     from services.studies.scheduler import Scheduler
 
@@ -353,7 +354,7 @@ def handle(args: argparse.Namespace) -> int:
         )
     with store.transaction() as s:
         c = queries.get_campaign(s, campaign_id)
-        stored = (c.spec or {}).get("paper_tables") if c is not None else None
+        stored = campaigns.stored_paper_tables(c) if c is not None else None
         unfinished = [
             r.id for r in queries.campaign_statuses(s, campaign_id) if r.status not in FINAL_STUDY_STATUSES
         ]

@@ -1,4 +1,4 @@
-"""``hushtune studies list|show|pause|resume|cancel``: inspect and control studies."""
+"""``hushtune studies list|show|pause|resume|cancel|note``: inspect, control and annotate studies."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from services.cli._common import add_db_argument, open_database, settings_for, s
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("studies", help="list, show, pause, resume or cancel studies")
+    parser = subparsers.add_parser("studies", help="list, show, pause, resume, cancel or annotate studies")
     sub = parser.add_subparsers(dest="studies_command", metavar="ACTION", required=True)
     ls = sub.add_parser("list", help="studies, newest first")
     add_db_argument(ls)
@@ -28,6 +28,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         add_db_argument(p)
         p.add_argument("--json", action="store_true")
         p.set_defaults(func=_show if action == "show" else _control, action=action)
+    note = sub.add_parser("note", help="set a study's note (free text, up to 2000 characters)")
+    note.add_argument("study_id", type=row_id)
+    note.add_argument("text", help='the note; "" clears it, - reads it from stdin')
+    add_db_argument(note)
+    note.add_argument("--json", action="store_true")
+    note.set_defaults(func=_note)
 
 
 def _row(study: Any) -> dict[str, Any]:
@@ -82,6 +88,7 @@ def _show(args: argparse.Namespace) -> int:
     with store.transaction() as s:
         study = get_study(s, args.study_id)  # StudyNotFound: one line, exit 2
         row = _row(study)
+        row["note"] = study.note or ""
         row["spec"] = study.spec
     result = report_data(store, args.study_id)
     row["best"] = (
@@ -102,7 +109,10 @@ def _show(args: argparse.Namespace) -> int:
         for key, value in row.items():
             if key == "status":
                 value = status_text(row["status"], row["stop_reason"], row["error"])
-            if key not in ("spec", "best", "baseline", "stop_reason", "error"):
+            if key == "note":
+                lines = value.splitlines()
+                value = "\n".join([*lines[:1], *(f"{'':18}{line}" for line in lines[1:])])
+            if key not in ("spec", "best", "baseline", "stop_reason", "error") and value != "":
                 print(f"{key:>16}: {value}")
         if row["best"]:
             print(f"{'best trial':>16}: #{row['best']['number']} cost {row['best']['cost']:.6g}")
@@ -130,6 +140,23 @@ def _control(args: argparse.Namespace) -> int:
         print(json.dumps({"id": args.study_id, "status": status, **({"note": note} if note else {})}))
     else:
         print(f"study {args.study_id}: {status}" + (f"; {note}" if note else ""))
+    return 0
+
+
+def _note(args: argparse.Namespace) -> int:
+    import sys
+
+    from services.studies.service import set_study_note
+
+    text = sys.stdin.read() if args.text == "-" else args.text
+    store = open_database(settings_for(args).database_url)
+    with store.transaction(write=True) as s:
+        # FieldError (too long, a control character) / StudyNotFound: one line, exit 2.
+        set_study_note(s, args.study_id, text)
+    if args.json:
+        print(json.dumps({"id": args.study_id, "note": text}))
+    else:
+        print(f"study {args.study_id}: note {'cleared' if not text else f'set ({len(text)} characters)'}")
     return 0
 
 

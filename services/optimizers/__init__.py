@@ -6,7 +6,13 @@ package does not import torch, optuna or any algorithm module.
 """
 
 from services.optimizers._base import MAX_PLANNED_EVALUATIONS, MAX_POPULATION, Optimizer
-from services.optimizers._registry import ALGORITHMS, make_optimizer, optimizer_class, restore
+from services.optimizers._registry import (
+    ALGORITHMS,
+    describe_algorithms,
+    make_optimizer,
+    optimizer_class,
+    restore,
+)
 from services.optimizers.box import GAIN_NAMES, MANUAL_GAINS, Box, make_box, parse_bounds, preset_box
 
 __all__ = [
@@ -17,6 +23,7 @@ __all__ = [
     "MAX_POPULATION",
     "Box",
     "Optimizer",
+    "describe_algorithms",
     "make_box",
     "make_optimizer",
     "optimizer_class",

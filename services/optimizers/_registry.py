@@ -35,6 +35,31 @@ def optimizer_class(name: Any) -> type[Optimizer]:
     return getattr(importlib.import_module(module), cls)
 
 
+def describe_algorithms() -> list[dict[str, Any]]:
+    """Every algorithm as ``{"name", "summary", "population", "settings"}``, in `ALGORITHMS` order.
+
+    ``summary`` is the first line of the module's docstring (what the method is, and where the
+    paper states it), ``settings`` the defaults a study spec's ``settings`` override, and
+    ``population`` whether it has a ``population`` setting (its batch size). No torch import:
+    the RL algorithms load torch only when they build their networks.
+    """
+    out = []
+    for name in ALGORITHMS:
+        cls = optimizer_class(name)
+        doc = (importlib.import_module(cls.__module__).__doc__ or cls.__doc__ or name).strip()
+        settings = cls.resolve_settings({})
+        settings.pop("planned_evaluations", None)  # filled from the budget
+        out.append(
+            {
+                "name": name,
+                "summary": doc.splitlines()[0].rstrip("."),
+                "population": "population" in settings,
+                "settings": settings,
+            }
+        )
+    return out
+
+
 def _split_spec(spec: Any) -> tuple[str, dict[str, Any]]:
     if not isinstance(spec, dict):
         raise TypeError(f"spec must be a dict {{'algorithm', 'settings'}}, got {type(spec).__name__}")

@@ -188,6 +188,8 @@ class Study(Base):
     # The baseline: {"source", "gains", "seed", "evaluation"}, written once by the scheduler when the
     # study first runs (migration 0002 says what each key holds); never changed afterwards.
     baseline: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    # The owner's free-text note (migration 0004): what the study was for, what was learnt.
+    note: Mapped[str] = mapped_column(Text, default="", server_default="")
     created_at: Mapped[dt.datetime] = mapped_column(UTCDateTime, default=utcnow)
     started_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime)
     updated_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime, default=utcnow, onupdate=utcnow)
@@ -288,6 +290,8 @@ class Controller(Base):
     trial_id: Mapped[int | None] = mapped_column(BigId)
     cost: Mapped[float | None] = mapped_column(Double)
     owner_key_id: Mapped[int | None] = mapped_column(ForeignKey("api_keys.id", ondelete="SET NULL"))
+    # The owner's free-text note (migration 0004), beside the description given at creation.
+    note: Mapped[str] = mapped_column(Text, default="", server_default="")
     created_at: Mapped[dt.datetime] = mapped_column(UTCDateTime, default=utcnow)
 
     __table_args__ = (Index("ix_controllers_study_id", "study_id"),)

@@ -150,6 +150,43 @@ def get_campaign(session: Session, campaign_id: int) -> Campaign:
     return row
 
 
+class NoPaperTables(NotFoundError):
+    """The campaign has no stored Tables 4-7 (HTTP 404): not made by ``hushtune reproduce``, or
+    its run has not finished yet."""
+
+
+def stored_paper_tables(campaign: Campaign) -> dict[str, Any] | None:
+    """What ``hushtune reproduce`` stored on its campaign when it finished (None otherwise).
+
+    ``{"campaign_id", "name", "config", "results", "tables"}``, where ``tables`` is
+    ``services.studies.paper_tables.build_tables(results)``: the rows the command prints.
+    """
+    stored = (campaign.spec or {}).get("paper_tables")
+    return stored if isinstance(stored, dict) and "tables" in stored else None
+
+
+def paper_tables(session: Session, campaign_id: int) -> dict[str, Any]:
+    """The stored Tables 4-7 of a campaign (:func:`stored_paper_tables`).
+
+    Raises:
+        CampaignNotFound: no such campaign.
+        NoPaperTables: it has none.
+    """
+    campaign = get_campaign(session, campaign_id)
+    stored = stored_paper_tables(campaign)
+    if stored is None:
+        made = "reproduce" in (campaign.spec or {})
+        raise NoPaperTables(
+            f"campaign {campaign_id} has no paper tables: "
+            + (
+                "hushtune reproduce stores them when every study has finished; run the same command again"
+                if made
+                else "only campaigns made by hushtune reproduce have them (see its summary instead)"
+            )
+        )
+    return stored
+
+
 def transition(session: Session, campaign_id: int, action: str) -> int:
     """Pause, resume or cancel every study of a campaign that allows it.
 

@@ -26,7 +26,7 @@ from services.store import queries
 from services.store.models import FINAL_STUDY_STATUSES, FINAL_TRIAL_STATUSES, Controller, Study, Trial, utcnow
 from services.studies.records import fail_trial, store_best_controller
 from services.studies.resolve import build_scenario, resolve_warm_start, scenario_key
-from services.studies.spec import StudySpec, parse_spec
+from services.studies.spec import StudySpec, check_note, parse_spec
 
 
 class StudyError(HushtuneError):
@@ -215,6 +215,19 @@ def cancel_study(session: Session, study_id: int) -> Study:
     study.stop_reason = StudyStatus.CANCELLED
     study.finished_at = utcnow()
     store_best_controller(session, study)
+    return study
+
+
+def set_study_note(session: Session, study_id: int, note: str) -> Study:
+    """Replace a study's note (any status: a note is about the study, not part of its run).
+
+    Raises:
+        FieldError: naming ``note`` (:func:`services.studies.spec.check_note`).
+        StudyNotFound: no such study.
+    """
+    check_note(note)
+    study = get_study(session, study_id, for_update=True)
+    study.note = note
     return study
 
 

@@ -98,6 +98,23 @@ MissionName = Annotated[
 """A mission's name or id: 1 to 100 characters, no control character."""
 Description = Annotated[str, Field(max_length=MAX_DESCRIPTION_LENGTH), AfterValidator(_free_text)]
 """Free text: up to 2000 characters; tab and newlines but no other control character."""
+
+
+def check_note(value: str, field: str = "note") -> str:
+    """``value`` if it can be stored as a note (free text, as a :data:`Description`).
+
+    The same rule as :data:`Description`, for the ways in that are not a pydantic model (the CLI).
+
+    Raises:
+        FieldError: naming ``field``: too long, or a character the databases cannot store.
+    """
+    if len(value) > MAX_DESCRIPTION_LENGTH:
+        raise FieldError(field, f"is {len(value)} characters long; at most {MAX_DESCRIPTION_LENGTH}")
+    problem = text_problem(value, free_text=True)
+    if problem:
+        raise FieldError(field, problem)
+    return value
+
 Key = Annotated[str, Field(min_length=1, max_length=MAX_KEY_LENGTH), AfterValidator(_name_text)]
 """A key of a settings or weights object."""
 DbId = Annotated[int, Field(ge=1, le=INT32_MAX)]

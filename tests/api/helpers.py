@@ -83,6 +83,13 @@ def add_trials(
     return ids
 
 
+def post_study(base: str, spec: dict[str, Any], headers: dict[str, str]) -> int:
+    """Submit ``spec`` to the live server at ``base`` (``POST /api/v1/studies``); the new study's id."""
+    r = httpx.post(f"{base}/api/v1/studies", json=spec, headers=headers)
+    assert r.status_code == 201, r.text
+    return int(r.json()["id"])
+
+
 def set_status(store: Store, study_id: int, status: str) -> None:
     with store.transaction(write=True) as s:
         s.execute(update(Study).where(Study.id == study_id).values(status=status))

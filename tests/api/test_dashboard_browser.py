@@ -228,7 +228,7 @@ def test_every_view_draws_its_data_in_chromium(  # type: ignore[no-untyped-def]
             ".js-plotly-plot",
             "ps => ps.map((p) => [p.id, (p.querySelector('.gtitle') || {}).textContent || ''])",
         )
-        assert len(titles) == 8 and all(t for _, t in titles), titles
+        assert len(titles) == 9 and all(t for _, t in titles), titles  # 9: Compare draws an EDF too
         assert "cost" in page.text_content("#rp-status")
         shots.take("replay")
 
