@@ -44,6 +44,9 @@ function showKeyNote() {
   note.className = state.key ? "muted" : "error-inline";
 }
 
+// The note follows the key form (pasting or forgetting a key), after main.js has stored the key.
+for (const [sel, ev] of [["#keyform", "submit"], ["#forget", "click"]]) $(sel).addEventListener(ev, () => setTimeout(showKeyNote));
+
 function clearErrors() {
   document.querySelectorAll("#nw-form .field-error").forEach((e) => { e.textContent = ""; });
   $("#nw-msg").textContent = ""; $("#nw-msg").className = "muted";
