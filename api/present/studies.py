@@ -39,6 +39,7 @@ def progress(study: Any, best_trial_number: int | None = None) -> StudyProgress:
         evaluations_done=p.evaluations_done,
         evaluations_complete=p.evaluations_complete,
         evaluations_failed=p.evaluations_failed,
+        simulations=p.simulations,
         max_evaluations=p.max_evaluations,
         active_seconds=p.active_seconds,
         max_active_seconds=p.max_active_seconds,

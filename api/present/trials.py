@@ -69,6 +69,7 @@ def trial_public(trial: Any) -> TrialPublic:
         error=trial.error,
         attempts=trial.attempts,
         worker=trial.worker,
+        cached_from=trial.cached_from,
         timings=TrialTimings(
             created_at=trial.created_at,
             dispatched_at=trial.dispatched_at,

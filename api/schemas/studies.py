@@ -33,6 +33,11 @@ class StudyProgress(PublicModel):
     evaluations_done: int = Field(description="Finished trials (complete + failed), charged to the budget.")
     evaluations_complete: int
     evaluations_failed: int
+    simulations: int = Field(
+        description="Finished trials that were simulated: evaluations_done minus the evaluation "
+        "cache's hits (identical gains in a deterministic scenario), which count toward the budget "
+        "but cost no simulation."
+    )
     max_evaluations: int | None
     active_seconds: float = Field(
         description="Wall seconds the study has been driven, summed across restarts."

@@ -46,6 +46,10 @@ class TrialPublic(PublicModel):
     error: str | None
     attempts: int
     worker: str | None
+    cached_from: int | None = Field(
+        description="A cache hit: the id of the trial (same study, same gains, scenario and seed) whose "
+        "simulation this trial's result was copied from; null when it was simulated itself."
+    )
     timings: TrialTimings
 
 
@@ -64,6 +68,7 @@ TRIAL_ROW_FIELDS = (
     "worker",
     "completed_at",
     "elapsed_s",
+    "cached_from",
 )
 
 
@@ -84,6 +89,7 @@ class TrialRow(PublicModel):
     worker: str | None = None
     completed_at: dt.datetime | None = None
     elapsed_s: float | None = None
+    cached_from: int | None = None
 
 
 class TrialsPublic(Page):

@@ -42,6 +42,7 @@ def _row(study: Any) -> dict[str, Any]:
         "stop_reason": study.stop_reason,
         "error": study.error,
         "evaluations": progress.evaluations_done,
+        "simulations": progress.simulations,
         "max_evaluations": study.max_evaluations,
         "failed": study.n_failed,
         "active_seconds": round(progress.active_seconds, 3),

@@ -310,6 +310,7 @@ def report_data(store: Any, study_id: int) -> dict[str, Any]:
         "stop_reason": study.stop_reason,
         "error": study.error,
         "evaluations": progress.evaluations_done,
+        "simulations": progress.simulations,
         "failed": progress.evaluations_failed,
         "active_seconds": round(progress.active_seconds, 3),
         "evals_per_s": round(progress.evaluations_per_s or 0.0, 3),

@@ -102,6 +102,9 @@ class Executor(ABC):
     name: str = ""
     adopts: bool = False
     """Whether ``adopt`` can find another process's tasks (so their ids are worth storing)."""
+    items_submitted: int
+    """Items handed to ``submit`` so far (every dispatch of every key, whatever its product): what
+    this executor was asked to simulate, e.g. to check that cache hits never reach it."""
 
     def __init__(self, chunk_size: int = 8, parallelism: int = 1, *, taper: bool = True) -> None:
         if chunk_size < 1:
@@ -111,6 +114,7 @@ class Executor(ABC):
         self.chunk_size = chunk_size
         self.parallelism = parallelism
         self.taper = taper
+        self.items_submitted = 0
 
     def chunks(
         self, items: Sequence[Item], chunk_size: int | None, product: str = EVALUATION
@@ -119,11 +123,14 @@ class Executor(ABC):
 
         Flights go one per task: each is a whole logged mission plus a noise map (seconds of
         work and a result of megabytes), so batching them gains nothing and delays the first.
+        Every ``submit`` splits its items here, which counts them in ``items_submitted``.
 
         Raises:
             ValueError: an unknown product.
         """
-        if check_product(product) == FLIGHT:
+        flights = check_product(product) == FLIGHT
+        self.items_submitted += len(items)
+        if flights:
             return [[item] for item in items]
         cap = chunk_size or self.chunk_size
         n = len(items)

@@ -167,6 +167,9 @@ class Study(Base):
     target_cost: Mapped[float | None] = mapped_column(Double)
     n_complete: Mapped[int] = mapped_column(Integer, default=0)
     n_failed: Mapped[int] = mapped_column(Integer, default=0)
+    # Finished trials that took their result from the evaluation cache (services.studies.cache):
+    # charged to the budget like any evaluation, but not simulated.
+    n_cached: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
     next_number: Mapped[int] = mapped_column(Integer, default=0)
     generation: Mapped[int] = mapped_column(Integer, default=0)
     # Generations whose results have been told to the optimizer; trials of later
@@ -204,6 +207,11 @@ class Study(Base):
     def n_done(self) -> int:
         """Trials finished (complete + failed): the evaluations charged to the budget."""
         return self.n_complete + self.n_failed
+
+    @property
+    def n_simulated(self) -> int:
+        """Finished trials that were actually simulated (the evaluations minus the cache hits)."""
+        return self.n_done - self.n_cached
 
 
 class _EvaluationColumns:
@@ -258,6 +266,9 @@ class Trial(_EvaluationColumns, Base):
     worker: Mapped[str | None] = mapped_column(String(200))
     scheduler: Mapped[str | None] = mapped_column(String(128))
     task_id: Mapped[str | None] = mapped_column(String(64))
+    # A cache hit: the trial (same study) whose simulation this one copied; NULL when simulated.
+    # No foreign key (migration 0004 says why).
+    cached_from: Mapped[int | None] = mapped_column(BigId)
     created_at: Mapped[dt.datetime] = mapped_column(UTCDateTime, default=utcnow)
     dispatched_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime)
     deadline_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime)

@@ -69,6 +69,7 @@ STUDY_LISTING_COLUMNS = (
     Study.created_at,
     Study.n_complete,
     Study.n_failed,
+    Study.n_cached,
     Study.max_evaluations,
     Study.max_active_seconds,
     Study.target_cost,
@@ -243,6 +244,7 @@ TRIAL_FIELD_COLUMNS: dict[str, tuple[str, ...]] = {
     "worker": ("worker",),
     "completed_at": ("completed_at",),
     "elapsed_s": ("elapsed_s",),
+    "cached_from": ("cached_from",),
 }
 """The columns each selectable field of a trial listing reads."""
 

@@ -24,7 +24,11 @@ The exactly-once rules, each with a table test in ``tests/studies/test_generatio
 - on resume, a slot an earlier scheduler sent whose stored deadline has not passed may be
   adopted (SENT again with that task and the time left) instead of re-sent;
 - the generation is told when every slot is FINAL, in trial-number order (the scheduler
-  reads the trials back from the database for the tell).
+  reads the trials back from the database for the tell);
+- a slot that flies exactly what an earlier slot of the generation flies (same gains and
+  effective seed, ``services.studies.cache``) *follows* it (``origin``): it is never sent, and
+  when its origin completes it is FINAL with the same result (a `Copied` action); if its
+  origin fails for good, the first follower is sent in its place and the others follow it.
 """
 
 from __future__ import annotations
@@ -60,6 +64,8 @@ class Slot:
         task_id: the current dispatch (SENT only).
         deadline: when the current dispatch expires [s, ``time.monotonic``] (SENT only).
         error: the last failure's message.
+        origin: the key of the earlier slot of this generation whose result this one takes
+            (a duplicate: never sent while it follows), or None.
     """
 
     key: str
@@ -70,6 +76,7 @@ class Slot:
     task_id: str | None = None
     deadline: float = 0.0
     error: str | None = None
+    origin: str | None = None
 
     @property
     def alone(self) -> bool:
@@ -114,13 +121,22 @@ class FailFinal:
 
 
 @dataclass(frozen=True)
+class Copied:
+    """Write ``result``, simulated for ``origin``, as the result of ``key`` too (a cache hit)."""
+
+    key: str
+    origin: str
+    result: dict
+
+
+@dataclass(frozen=True)
 class Forget:
     """Stop tracking these executor tasks (they expired)."""
 
     task_ids: tuple[str, ...]
 
 
-ItemAction = Complete | CountFailure | FailFinal
+ItemAction = Complete | Copied | CountFailure | FailFinal
 """An action about one item (``key``)."""
 Action = ItemAction | Forget
 
@@ -141,7 +157,8 @@ class Generation:
             earlier scheduler made (see `adoptable_tasks`).
 
     Raises:
-        ValueError: ``max_attempts < 1``, ``deadline_s <= 0`` or a key given twice.
+        ValueError: ``max_attempts < 1``, ``deadline_s <= 0``, a key given twice, or an
+            ``origin`` that is not an earlier slot of its own (itself following none).
     """
 
     def __init__(
@@ -160,6 +177,7 @@ class Generation:
         for slot in slots:
             if slot.key in self._slots:
                 raise ValueError(f"slots: key {slot.key!r} given twice")
+            self._check_origin(slot)
             self._slots[slot.key] = slot
         self.max_attempts = max_attempts
         self.deadline_s = deadline_s
@@ -195,12 +213,24 @@ class Generation:
         """
         if slot.key in self._slots:
             raise ValueError(f"slots: key {slot.key!r} given twice")
+        self._check_origin(slot)
         self._slots[slot.key] = slot
+
+    def _check_origin(self, slot: Slot) -> None:
+        if slot.origin is None:
+            return
+        origin = self._slots.get(slot.origin)
+        if origin is None or origin.origin is not None:
+            raise ValueError(f"slots: {slot.key!r} follows {slot.origin!r}, which is no earlier origin")
+
+    def followers(self, key: str) -> list[Slot]:
+        """The slots still waiting for ``key``'s result, in order."""
+        return [s for s in self._slots.values() if s.origin == key and s.state is not SlotState.FINAL]
 
     # ------------------------------------------------------------------ sending
     def queued(self) -> tuple[list[Slot], list[Slot]]:
-        """The QUEUED slots to send: (together in chunks, alone one per task)."""
-        queued = self.in_state(SlotState.QUEUED)
+        """The QUEUED slots to send (followers wait): (together in chunks, alone one per task)."""
+        queued = [s for s in self.in_state(SlotState.QUEUED) if s.origin is None]
         return [s for s in queued if not s.alone], [s for s in queued if s.alone]
 
     def sent(self, assigned: Mapping[str, str], now: float) -> None:
@@ -252,10 +282,24 @@ class Generation:
         return keys
 
     def final_elsewhere(self, key: str) -> None:
-        """Event: the database already holds ``key`` as final (written by another path); never send it."""
+        """Event: the database already holds ``key`` as final (written by another path); never send it.
+
+        Its followers, if any, no longer wait for a result from here: they are promoted.
+        """
         slot = self._slots.get(key)
         if slot is not None:
             self._slots[key] = replace(slot, state=SlotState.FINAL, task_id=None)
+            self._promote(key)
+
+    def _promote(self, key: str) -> None:
+        """``key`` will deliver no result: its first follower flies instead, the others follow that one."""
+        waiting = self.followers(key)
+        if not waiting:
+            return
+        first = waiting[0]
+        self._slots[first.key] = replace(first, origin=None)
+        for f in waiting[1:]:
+            self._slots[f.key] = replace(f, origin=first.key)
 
     # ------------------------------------------------------------------ outcomes
     def on_outcome(self, out: Outcome) -> list[Action]:
@@ -269,7 +313,11 @@ class Generation:
             return []
         if out.result is not None:
             self._slots[out.key] = replace(slot, state=SlotState.FINAL, task_id=out.task_id, error=None)
-            return [Complete(out.key, out.result, out.task_id, out.worker)]
+            actions: list[Action] = [Complete(out.key, out.result, out.task_id, out.worker)]
+            for f in self.followers(out.key):
+                self._slots[f.key] = replace(f, state=SlotState.FINAL)
+                actions.append(Copied(f.key, out.key, out.result))
+            return actions
         if slot.state is not SlotState.SENT or out.task_id != slot.task_id:
             return []  # an error from a superseded dispatch says nothing about the current one
         return [self._fail(slot, out.error or "unknown error", out.task_id)]
@@ -299,6 +347,7 @@ class Generation:
             self._slots[slot.key] = replace(
                 slot, state=SlotState.FINAL, failures=failures, task_id=None, error=error
             )
+            self._promote(slot.key)
             return FailFinal(slot.key, final_error(failures, error), failures, task_id)
         self._slots[slot.key] = replace(
             slot, state=SlotState.QUEUED, failures=failures, task_id=None, error=error

@@ -4,6 +4,8 @@ Contract (the optuna ``skip_if_finished`` habit): a trial that is already
 ``complete`` or ``failed`` is final; writing it again is a no-op that returns
 False, so a late or duplicated result is never overwritten or double-counted.
 The budget counters on the study move in the same transaction as the trial.
+A cache hit (``services.studies.cache``) is written by ``complete_cached``: the same columns
+as the simulated trial it copies, ``cached_from`` pointing at it, no simulation time.
 The baseline is written once (``store_baseline``) and never changes afterwards.
 """
 
@@ -42,13 +44,42 @@ def _float(value: Any) -> float | None:
     return None if value is None else float(value)
 
 
+RESULT_COLUMNS: tuple[str, ...] = ("cost", *TERM_NAMES, *METRIC_NAMES, "raw_terms", "abort_reason")
+"""The columns that hold an evaluation's result (what a cache hit copies; not its timing)."""
+
+
+def stored_result(trial: Trial) -> dict[str, Any]:
+    """The result columns of a stored trial, as `evaluation_columns` wrote them."""
+    return {name: getattr(trial, name) for name in RESULT_COLUMNS}
+
+
 def complete_trial(
     session: Session, study: Study, trial: Trial, evaluation: dict[str, Any], worker: str | None
 ) -> bool:
     """Record a successful evaluation; False (and nothing written) if the trial is already final."""
+    return _complete(study, trial, evaluation_columns(evaluation), worker)
+
+
+def complete_cached(study: Study, trial: Trial, result: dict[str, Any], origin_id: int) -> bool:
+    """Record a cache hit: ``result`` (`evaluation_columns` or `stored_result` of trial ``origin_id``).
+
+    The trial is complete with exactly the origin's cost, terms and metrics, ``cached_from`` set,
+    no simulation time (``eval_wall_time_s`` None) and no worker; ``studies.n_cached`` counts it.
+    Returns False (and writes nothing) if the trial is already final.
+    """
+    cols = {name: result[name] for name in RESULT_COLUMNS}
+    cols["eval_wall_time_s"] = None
+    if not _complete(study, trial, cols, None):
+        return False
+    trial.cached_from = int(origin_id)
+    study.n_cached += 1
+    return True
+
+
+def _complete(study: Study, trial: Trial, cols: dict[str, Any], worker: str | None) -> bool:
     if trial.status in FINAL_TRIAL_STATUSES:
         return False
-    for key, value in evaluation_columns(evaluation).items():
+    for key, value in cols.items():
         setattr(trial, key, value)
     trial.status = TrialStatus.COMPLETE
     trial.error = None

@@ -43,6 +43,9 @@ class Progress:
     """How far a study is, from its row alone (no trial scan).
 
     Attributes:
+        simulations: finished trials that were simulated: the evaluations minus the hits of
+            the evaluation cache (``services.studies.cache``), which count toward the budget
+            but cost no simulation.
         evaluations_per_s: finished trials per active second (time the study was actually
             driven, so pauses do not dilute it); None before the first one.
         fraction: share of the budget used, 0..1 (the larger of evaluations and time; 1 once
@@ -53,6 +56,7 @@ class Progress:
     evaluations_done: int
     evaluations_complete: int
     evaluations_failed: int
+    simulations: int
     max_evaluations: int | None
     active_seconds: float
     max_active_seconds: float | None
@@ -85,6 +89,7 @@ def study_progress(study: Any) -> Progress:
         evaluations_done=done,
         evaluations_complete=study.n_complete,
         evaluations_failed=study.n_failed,
+        simulations=done - int(study.n_cached or 0),
         max_evaluations=study.max_evaluations,
         active_seconds=active,
         max_active_seconds=study.max_active_seconds,

@@ -32,6 +32,12 @@ and seeds are a function of the study seed and the trial number, so a study
 killed at any point and resumed produces exactly the trials of an
 uninterrupted run (for the evaluation and target-cost budgets). The baseline
 is evaluated beside the trials and changes none of them.
+
+Evaluation cache (``services.studies.cache``): in a deterministic scenario a candidate that
+was already simulated in the study is completed from the stored trial when it is asked (never
+sent), and a candidate that repeats an earlier one of its own generation waits for that one's
+result; either way it is a trial charged to the budget and told with its copied cost, so the
+trial sequence is the one an uncached run produces.
 """
 
 from __future__ import annotations
@@ -56,9 +62,11 @@ from services.store.db import Store, StoreError, StoreUnavailable
 from services.store.models import Study, Trial, utcnow
 from services.studies import lease as leases
 from services.studies import records
+from services.studies.cache import EvaluationCache, deterministic, seed_matters
 from services.studies.generation import (
     Action,
     Complete,
+    Copied,
     CountFailure,
     FailFinal,
     Forget,
@@ -120,6 +128,8 @@ class _Ctx:
     spec: StudySpec
     scenario: dict[str, Any]
     optimizer: Any
+    cache: EvaluationCache | None = None
+    """The study's evaluation cache (None: its scenario is not deterministic)."""
     mark: float = field(default_factory=time.monotonic)
     session_done: int = 0
     session_started: float = field(default_factory=time.monotonic)
@@ -294,7 +304,7 @@ class Scheduler:
             if study.started_at is None:
                 study.started_at = utcnow()
             try:
-                ctx = self._context(study)
+                ctx = self._context(s, study)
             except (ValueError, TypeError, KeyError) as exc:
                 study.status = StudyStatus.FAILED
                 study.error = f"cannot start: {exc}"
@@ -332,7 +342,7 @@ class Scheduler:
             study.error = error[:4000]
             self._finish(s, study, StudyStatus.FAILED, "error")
 
-    def _context(self, study: Study) -> _Ctx:
+    def _context(self, s: Any, study: Study) -> _Ctx:
         from services.optimizers import make_optimizer, restore
 
         spec = parse_spec(study.spec)
@@ -347,7 +357,26 @@ class Scheduler:
                 seed=int(study.seed),
                 warm_start=study.warm_start_gains,
             )
-        return _Ctx(study_id=study.id, spec=spec, scenario=study.scenario, optimizer=optimizer)
+        ctx = _Ctx(study_id=study.id, spec=spec, scenario=study.scenario, optimizer=optimizer)
+        if deterministic(study.scenario, spec.turbulence.seeding):
+            ctx.cache = self._load_cache(s, study)
+        return ctx
+
+    @staticmethod
+    def _load_cache(s: Any, study: Study) -> EvaluationCache:
+        """The study's evaluation cache, rebuilt from its simulated complete trials."""
+        cache = EvaluationCache(study.scenario_key, seed_matters=seed_matters(study.scenario))
+        rows = s.execute(
+            select(Trial.id, Trial.gains, Trial.seed)
+            .where(
+                Trial.study_id == study.id,
+                Trial.status == TrialStatus.COMPLETE,
+                Trial.cached_from.is_(None),
+            )
+            .order_by(Trial.number)
+        )
+        cache.fill((int(r.id), r.gains, int(r.seed)) for r in rows)
+        return cache
 
     def _fence(self, s: Any, ctx: _Ctx) -> Study:
         now = time.monotonic()
@@ -386,7 +415,7 @@ class Scheduler:
                     reason = "max_evaluations"
                 if reason is not None and study.baseline is None and study.n_done > 0:
                     # A study from before baselines were stored: evaluate it on its own first.
-                    gen = self._generation([self._baseline_slot(study, ctx)])
+                    gen = self._generation([self._baseline_slot(study, ctx, None)])
                 elif reason is not None and study.n_complete == 0 and study.n_failed > 0:
                     study.error = self._failure_reason(s, study)
                     self._finish(s, study, StudyStatus.FAILED, reason)
@@ -397,34 +426,87 @@ class Scheduler:
                 else:
                     gen = self._ask(s, study, ctx, n)
             else:
-                gen = self._resumed(rows)
+                gen = self._resumed(s, study, ctx, rows)
             if study.baseline is None and baseline_key(study.id) not in gen:
-                gen.add(self._baseline_slot(study, ctx))
+                gen.add(self._baseline_slot(study, ctx, gen))
         if not fresh:  # resumed mid-generation: keep what is final, adopt what still runs, re-send the rest
             self._adopt(ctx, gen)
         self._send(ctx, gen, mark=not fresh)
         return self._evaluate(ctx, gen)
 
-    def _baseline_slot(self, study: Study, ctx: _Ctx) -> Slot:
-        """The study's baseline: its warm start (or the manual gains) with trial 0's seed."""
+    def _baseline_slot(self, study: Study, ctx: _Ctx, gen: Generation | None) -> Slot:
+        """The study's baseline: its warm start (or the manual gains) with trial 0's seed.
+
+        When a trial of ``gen`` still to be simulated flies exactly the same (the warm start is
+        usually trial 0), the baseline follows it instead of flying twice.
+        """
         from services.optimizers.box import MANUAL_GAINS
 
-        gains = study.warm_start_gains if study.warm_start_gains is not None else MANUAL_GAINS
+        warm = study.warm_start_gains
+        gains = [float(g) for g in (warm if warm is not None else MANUAL_GAINS)]
         seed = trial_seed(int(study.seed), 0, ctx.spec.turbulence.seeding)
-        return Slot(baseline_key(study.id), [float(g) for g in gains], seed)
+        origin = None
+        if ctx.cache is not None and gen is not None:
+            mine = ctx.cache.key(gains, seed)
+            origin = next(
+                (
+                    sl.key
+                    for sl in gen
+                    if sl.state is not SlotState.FINAL and sl.origin is None
+                    and ctx.cache.key(sl.gains, sl.seed) == mine
+                ),
+                None,
+            )
+        return Slot(baseline_key(study.id), gains, seed, origin=origin)
 
-    def _resumed(self, rows: list[Trial]) -> Generation:
-        """The generation in flight as an earlier scheduler left it (final, or to adopt or re-send)."""
+    def _resumed(self, s: Any, study: Study, ctx: _Ctx, rows: list[Trial]) -> Generation:
+        """The generation in flight as an earlier scheduler left it (final, or to adopt or re-send).
+
+        Its unfinished trials go through the cache again: a hit is completed now, a repeat follows.
+        """
+        open_rows = [t for t in rows if t.status not in FINAL_TRIAL_STATUSES]
+        origins = self._apply_cache(s, study, ctx, open_rows)
         slots = []
         adoptable: dict[str, tuple[str, dt.datetime]] = {}
         for t in rows:
             key = trial_key(t.id)
             final = t.status in FINAL_TRIAL_STATUSES
             state = SlotState.FINAL if final else SlotState.QUEUED
-            slots.append(Slot(key, list(t.gains), int(t.seed), state, t.failures, error=t.error))
+            origin = origins.get(t.id)
+            slots.append(Slot(key, list(t.gains), int(t.seed), state, t.failures, error=t.error,
+                              origin=None if origin is None else trial_key(origin)))
             if t.status == TrialStatus.RUNNING and t.task_id and t.deadline_at is not None:
                 adoptable[key] = (t.task_id, t.deadline_at)
         return self._generation(slots, adoptable)
+
+    def _apply_cache(
+        self, s: Any, study: Study, ctx: _Ctx, trials: list[Trial], *, fresh: bool = False
+    ) -> dict[int, int]:
+        """Complete the cache hits among ``trials`` (in number order); return follower id -> origin id.
+
+        Inside the caller's fenced transaction; without a cache nothing happens.
+
+        Args:
+            fresh: the trials were just asked (written as dispatched): hits and followers are
+                marked as never sent (``pending``, no attempt) instead.
+        """
+        if ctx.cache is None or not trials:
+            return {}
+        plan = ctx.cache.plan([(t.gains, int(t.seed)) for t in trials])
+        if fresh:
+            for i in (*plan.hits, *plan.follows):
+                t = trials[i]
+                t.status, t.attempts = TrialStatus.PENDING, 0
+                t.dispatched_at = t.deadline_at = t.scheduler = None
+        if plan.hits:
+            sources = {
+                o.id: o for o in s.scalars(select(Trial).where(Trial.id.in_(set(plan.hits.values()))))
+            }
+            for i, origin_id in plan.hits.items():
+                result = records.stored_result(sources[origin_id])
+                if records.complete_cached(study, trials[i], result, origin_id):
+                    ctx.session_done += 1
+        return {trials[i].id: trials[j].id for i, j in plan.follows.items()}
 
     def _adopt(self, ctx: _Ctx, gen: Generation) -> None:
         """Hand the executor the tasks an earlier scheduler sent and that have time left.
@@ -564,8 +646,24 @@ class Scheduler:
         study.generation = generation
         study.optimizer_state = ctx.optimizer.state()
         s.flush()
+        origins: dict[int, int] = {}
+        hits: set[int] = set()
+        plan = ctx.cache.plan([(r["gains"], int(r["seed"])) for r in rows]) if ctx.cache is not None else None
+        if plan is not None and (plan.hits or plan.follows):
+            by_id = {t.id: t for t in s.scalars(select(Trial).where(Trial.id.in_([int(i) for i in ids])))}
+            origins = self._apply_cache(s, study, ctx, [by_id[int(i)] for i in ids], fresh=True)
+            hits = {int(ids[i]) for i in plan.hits}
         return self._generation(
-            [Slot(trial_key(int(i)), r["gains"], int(r["seed"])) for i, r in zip(ids, rows, strict=True)]
+            [
+                Slot(
+                    trial_key(int(i)),
+                    r["gains"],
+                    int(r["seed"]),
+                    SlotState.FINAL if int(i) in hits else SlotState.QUEUED,
+                    origin=trial_key(origins[int(i)]) if int(i) in origins else None,
+                )
+                for i, r in zip(ids, rows, strict=True)
+            ]
         )
 
     # ------------------------------------------------------------------ evaluation
@@ -700,7 +798,12 @@ class Scheduler:
             trial = rows[key_id(a.key)]
             if isinstance(a, Complete):
                 trial.task_id = a.task_id  # the dispatch that delivered it
-                records.complete_trial(s, study, trial, a.result, a.worker)
+                if records.complete_trial(s, study, trial, a.result, a.worker) and ctx.cache is not None:
+                    ctx.cache.add(trial.gains, int(trial.seed), trial.id)
+                ctx.session_done += 1
+            elif isinstance(a, Copied):
+                cols = records.evaluation_columns(a.result)
+                records.complete_cached(study, trial, cols, key_id(a.origin))
                 ctx.session_done += 1
             elif trial.status in FINAL_TRIAL_STATUSES:
                 gen.final_elsewhere(a.key)  # written by another path: a finished trial is never rewritten
@@ -717,7 +820,7 @@ class Scheduler:
     @staticmethod
     def _persist_baseline(study: Study, gen: Generation, a: ItemAction) -> None:
         slot = gen[a.key]
-        if isinstance(a, Complete):
+        if isinstance(a, Complete | Copied):
             records.store_baseline(study, slot.gains, slot.seed, evaluation=a.result)
         elif isinstance(a, FailFinal):
             records.store_baseline(study, slot.gains, slot.seed, error=a.error)

@@ -14,6 +14,7 @@ import pytest
 from services.executors.base import Outcome
 from services.studies.generation import (
     Complete,
+    Copied,
     CountFailure,
     FailFinal,
     Forget,
@@ -252,3 +253,61 @@ def test_bad_arguments_are_refused() -> None:
         _gen(deadline_s=0)
     with pytest.raises(ValueError, match="twice"):
         Generation([Slot("trial:0", GAINS, 1)] * 2, max_attempts=1, deadline_s=1)
+
+
+# ------------------------------------------------------------------ duplicates (the evaluation cache)
+def _with_followers(max_attempts: int = 2) -> Generation:
+    """trial:0 flies; trial:1 and trial:2 repeat it; trial:3 is different."""
+    return Generation(
+        [
+            Slot("trial:0", GAINS, 7),
+            Slot("trial:1", GAINS, 7, origin="trial:0"),
+            Slot("trial:2", GAINS, 7, origin="trial:0"),
+            Slot("trial:3", [2.0] * 15, 7),
+        ],
+        max_attempts=max_attempts,
+        deadline_s=10.0,
+    )
+
+
+def test_followers_are_never_sent_and_take_their_origins_result() -> None:
+    gen = _with_followers()
+    together, alone = gen.queued()
+    assert [s.key for s in together] == ["trial:0", "trial:3"] and alone == []
+    _send_all(gen)
+    actions = gen.on_outcome(Outcome("trial:0", "t1", result=RESULT, worker="w"))
+    assert actions == [
+        Complete("trial:0", RESULT, "t1", "w"),
+        Copied("trial:1", "trial:0", RESULT),
+        Copied("trial:2", "trial:0", RESULT),
+    ]
+    assert _states(gen) == [SlotState.FINAL] * 3 + [SlotState.SENT]
+    assert gen.on_outcome(Outcome("trial:0", "t1", result=RESULT)) == []  # a duplicate copies nothing again
+
+
+def test_an_origin_that_fails_for_good_hands_over_to_its_first_follower() -> None:
+    gen = _with_followers(max_attempts=1)
+    _send_all(gen)
+    actions = gen.on_outcome(Outcome("trial:0", "t1", error="boom"))
+    assert [type(a) for a in actions] == [FailFinal]
+    assert (gen["trial:1"].origin, gen["trial:2"].origin) == (None, "trial:1")
+    together, _ = gen.queued()
+    assert [s.key for s in together] == ["trial:1"]  # its own first dispatch: sent with others
+    _send_all(gen, task="t2")
+    assert [type(a) for a in gen.on_outcome(Outcome("trial:1", "t2", result=RESULT))] == [Complete, Copied]
+    assert gen["trial:2"].state is SlotState.FINAL
+
+
+def test_an_origin_final_elsewhere_hands_over_too() -> None:
+    gen = _with_followers()
+    gen.final_elsewhere("trial:0")
+    assert [s.key for s in gen.queued()[0]] == ["trial:1", "trial:3"]
+
+
+def test_an_origin_must_be_an_earlier_slot_that_follows_none() -> None:
+    with pytest.raises(ValueError, match="no earlier origin"):
+        Generation([Slot("trial:1", GAINS, 7, origin="trial:0"), Slot("trial:0", GAINS, 7)],
+                   max_attempts=1, deadline_s=1.0)
+    with pytest.raises(ValueError, match="no earlier origin"):
+        Generation([Slot("trial:0", GAINS, 7), Slot("trial:1", GAINS, 7, origin="trial:0"),
+                    Slot("trial:2", GAINS, 7, origin="trial:1")], max_attempts=1, deadline_s=1.0)
