@@ -160,10 +160,11 @@ def pick_executor(choice: str, seed: int) -> tuple[Evaluator, dict[str, Any]]:
 def run_one(algo: str, case: int, budget: int, seed: int, evaluator: Evaluator) -> dict[str, Any]:
     """One optimizer run of ``budget`` evaluations on the case's training scenario."""
     from services.optimizers import make_optimizer
+    from services.studies.campaigns import PAPER_SETTINGS  # the paper's GWO schedule, as reproduce
     from sim.gains import GAIN_NAMES, named_gains
     scenario = training_scenario(case, seed)
     manual = named_gains("manual")
-    spec = {"algorithm": algo, "settings": {"planned_evaluations": budget}}
+    spec = {"algorithm": algo, "settings": {"planned_evaluations": budget, **PAPER_SETTINGS.get(algo, {})}}
     t_opt = t_sim = 0.0
     t0 = time.perf_counter()
     with warnings.catch_warnings():

@@ -37,8 +37,25 @@ def pso_step(x: np.ndarray, v: np.ndarray, pbest: np.ndarray, gbest: np.ndarray 
     return x_new, v
 
 
-def gwo_a(iteration: int, planned_iterations: int) -> float:
-    """GWO's control parameter: 2 at iteration 0, falling linearly to 0 at the planned end, then 0."""
+A_SCHEDULES = ("positive", "paper")
+"""GWO's ``a`` schedules (``services.optimizers.gwo`` explains both against the paper)."""
+
+
+def gwo_a(iteration: int, planned_iterations: int, schedule: str = "paper") -> float:
+    """GWO's control parameter ``a`` of the generation built by update ``iteration``.
+
+    Args:
+        iteration: t, 0 for the initial population.
+        planned_iterations: T, the updates the plan allows.
+        schedule: ``"paper"``: ``2 (1 - t / T)``, 2 at t = 0 falling linearly to 0 at t = T, then
+            0 (Eq. 26 as written); ``"positive"``: ``2 (1 - min(t, T) / (T + 1))``, the same line
+            over one more step, so it ends at ``2 / (T + 1)`` and stays there: never 0.
+    """
+    if schedule == "positive":
+        T = max(int(planned_iterations), 0)
+        return 2.0 * (1.0 - min(iteration, T) / (T + 1))
+    if schedule != "paper":
+        raise ValueError(f"schedule must be one of {A_SCHEDULES}, got {schedule!r}")
     if planned_iterations <= 0:
         return 0.0
     return max(0.0, 2.0 * (1.0 - iteration / planned_iterations))

@@ -2,11 +2,26 @@
 
 Default: 30 wolves (Table E.8). The leaders alpha, beta, delta are the three
 best points evaluated so far (as in the original code, which keeps the leader
-scores across iterations). ``a`` falls linearly from 2 to 0 over the planned
-iterations ``T = planned_evaluations / population - 1`` (generation 0 is the
-initial population; the generation built by update ``t`` uses
-``a = 2 (1 - t / T)``, so the last planned generation uses ``a = 0``; beyond the
-plan ``a`` stays 0).
+scores across iterations). Over the planned iterations
+``T = planned_evaluations / population - 1`` (generation 0 is the initial
+population, generation ``t`` is built by update ``t``), ``a`` falls linearly
+from 2, as Eq. 26 says; ``settings.a_schedule`` chooses where it ends:
+
+- ``"positive"`` (default since issue 17): ``a = 2 (1 - t / (T + 1))``, ending at
+  ``2 / (T + 1)`` on the last planned generation and staying there beyond the plan.
+- ``"paper"``: ``a = 2 (1 - t / T)``, ending at 0 on the last planned generation and
+  staying 0 beyond it (the sequences of studies made before issue 17, bit for bit).
+
+Why not the paper's end point: with ``a = 0`` Eq. 24 gives ``A = 0``, so Eq. 25 puts
+every wolf at ``(X_alpha + X_beta + X_delta) / 3``: the whole last generation (10 %
+of a 300-evaluation study of 30 wolves) is one point evaluated 30 times, and every
+generation past the plan again. Ending one step short keeps the last step's
+exploitation (``|A| <= 2 / (T + 1)``, a tenth of the first step's 2 for T = 9)
+while each wolf still moves on its own draw of Eq. 24-25 (Eq. 23 unchanged).
+``hushtune reproduce`` and the paper-case campaigns keep ``"paper"``, so the
+paper's tables follow Eq. 26 as written; the study's evaluation cache
+(``services.studies.cache``) then simulates its collapsed generation once.
+A state saved before the setting existed restores as ``"paper"``.
 
 The plan, in order of precedence:
 
@@ -31,7 +46,7 @@ from hushtune.errors import FieldError
 from services.optimizers._base import MAX_PLANNED_EVALUATIONS, _check_number
 from services.optimizers._codec import decode_array, encode_array, encode_float
 from services.optimizers._population import PopulationOptimizer
-from services.optimizers._swarm import gwo_a, gwo_step
+from services.optimizers._swarm import A_SCHEDULES, gwo_a, gwo_step
 
 DEFAULT_PLANNED_EVALUATIONS = 6000
 MAX_WALL_TIME_S = 30 * 86_400.0
@@ -45,11 +60,14 @@ class GreyWolf(PopulationOptimizer):
 
     algorithm = "gwo"
     DEFAULTS: ClassVar[dict[str, Any]] = {
-        "population": 30, "wall_time_s": None, "evaluations_per_second": None}
+        "population": 30, "wall_time_s": None, "evaluations_per_second": None, "a_schedule": "positive"}
 
     @classmethod
     def check_settings(cls, s: dict[str, Any]) -> None:
         super().check_settings(s)
+        if s["a_schedule"] not in A_SCHEDULES:
+            raise FieldError("settings.a_schedule",
+                             f"must be one of {list(A_SCHEDULES)}, got {s['a_schedule']!r}")
         if (s["wall_time_s"] is None) != (s["evaluations_per_second"] is None):
             raise FieldError("settings.wall_time_s", "goes together with settings.evaluations_per_second")
         if s["wall_time_s"] is not None:
@@ -83,7 +101,7 @@ class GreyWolf(PopulationOptimizer):
     @property
     def a(self) -> float:
         """``a`` of the current generation."""
-        return gwo_a(self.generation, self.planned_iterations)
+        return gwo_a(self.generation, self.planned_iterations, self.settings["a_schedule"])
 
     def _advance(self) -> None:
         known = int(np.isfinite(self.leader_cost).sum())
@@ -94,7 +112,7 @@ class GreyWolf(PopulationOptimizer):
         else:
             leaders = self.leaders.copy()
             leaders[known:] = leaders[0]  # fewer than three leaders: alpha stands in
-            self.pop = gwo_step(self.pop, leaders, gwo_a(self.generation, self.planned_iterations), self.rng)
+            self.pop = gwo_step(self.pop, leaders, self.a, self.rng)
         self._queue = list(range(self.pop.shape[0]))
 
     def _tell(self, U: np.ndarray, tags: np.ndarray, costs: np.ndarray) -> None:
@@ -109,10 +127,13 @@ class GreyWolf(PopulationOptimizer):
 
     def _state(self) -> dict[str, Any]:
         return {**self._pop_state(), "plan": self.plan, "leaders": encode_array(self.leaders),
-                "leader_cost": [encode_float(c) for c in self.leader_cost]}
+                "leader_cost": [encode_float(c) for c in self.leader_cost],
+                "a_schedule": self.settings["a_schedule"]}
 
     def _load(self, d: dict[str, Any]) -> None:
         self._pop_load(d)
         self.plan = int(d["plan"])
         self.leaders = decode_array(d["leaders"])
         self.leader_cost = np.array([float(c) for c in d["leader_cost"]])
+        # A state from before the setting existed was made with the paper's schedule.
+        self.settings["a_schedule"] = d.get("a_schedule", "paper")

@@ -37,6 +37,11 @@ PAPER_CASES: dict[int, dict[str, Any]] = {
 }
 """Paper test cases (Section 3; ``sim/assets/gains_and_bounds.json``, ``test_cases``)."""
 
+PAPER_SETTINGS: dict[str, dict[str, Any]] = {"gwo": {"a_schedule": "paper"}}
+"""Settings of the paper cases' studies beyond the defaults: the paper's equations as written
+(GWO's ``a`` reaching 0 on the last planned generation, Eq. 26; ``services.optimizers.gwo``), so
+``hushtune reproduce`` and ``benchmarks/campaign.py`` stay the paper's method."""
+
 
 class CampaignNotFound(NotFoundError):
     """No campaign with that id (HTTP 404)."""
@@ -78,6 +83,7 @@ def expand(
                 {
                     "name": f"{name}-case{case}-{algo}",
                     "algorithm": algo,
+                    "settings": dict(PAPER_SETTINGS.get(algo, {})),
                     "search_box": c["search_box"],
                     "warm_start": c["warm_start"],
                     "mission": mission,
