@@ -19,7 +19,7 @@ from sqlalchemy.orm import Session
 
 from hushtune.errors import FieldError
 from services.store import queries
-from services.studies.spec import MissionWaypoints, StudySpec
+from services.studies.spec import MissionWaypoints, StudyRef, StudySpec
 
 _SET_ELSEWHERE = ("enabled", "seed_mode", "fixed_seed")
 """Turbulence fields a spec sets with ``turbulence.enabled`` and ``turbulence.seeding``."""
@@ -105,9 +105,13 @@ def resolve_warm_start(spec: StudySpec, session: Session | None = None) -> list[
     (that is ``services.controllers.ensure_ziegler_nichols``, called before the write
     transaction that creates the study, or ``hushtune baseline ziegler-nichols --save``).
 
+    ``{"study": id}`` reads that study's best trial (``services.store.queries.best_trial``) now;
+    the study row keeps those gains, whatever the other study does later.
+
     Raises:
-        FieldError: naming ``warm_start`` (no stored Ziegler-Nichols controller) or
-            ``warm_start.controller`` (unknown controller).
+        FieldError: naming ``warm_start`` (no stored Ziegler-Nichols controller),
+            ``warm_start.controller`` (unknown controller) or ``warm_start.study`` (unknown study,
+            or one without a completed trial).
     """
     ws = spec.warm_start
     if ws is None:
@@ -128,6 +132,18 @@ def resolve_warm_start(spec: StudySpec, session: Session | None = None) -> list[
         from sim.gains import named_gains
 
         return [float(g) for g in named_gains(ws)]
+    if isinstance(ws, StudyRef):
+        if session is None:
+            raise FieldError("warm_start.study", "needs the database to look the study up")
+        study = queries.get_study(session, ws.study)
+        if study is None:
+            raise FieldError("warm_start.study", f"no study {ws.study}")
+        best = queries.best_trial(session, study.id)
+        if best is None:
+            raise FieldError(
+                "warm_start.study", f"study {study.id} has no completed trial yet ({study.status})"
+            )
+        return [float(g) for g in best.gains]
     if session is None:
         raise FieldError("warm_start.controller", "needs the database to look the controller up")
     found = queries.find_controller(session, ws.controller)

@@ -12,8 +12,11 @@ Fields:
   or ``{"lower": [15], "upper": [15], "log": bool | [15]}``.
 - ``warm_start``: ``"manual"`` (default), ``"manual-damped"``, ``"companion-gwo"``,
   ``"ziegler-nichols"`` (the automated procedure, ``services.baseline``),
-  ``{"controller": id-or-name}`` (a stored controller), the 15 gains as ``{name: value}``
-  (``hushtune.names.GAIN_NAMES``; stored as the 15-list) or as 15 numbers, or ``null``.
+  ``{"controller": id-or-name}`` (a stored controller), ``{"study": id}`` (the best trial of a
+  study, read when the study is created), the same two as ``"controller:ID-or-NAME"`` and
+  ``"study:ID"`` (the CLI's ``--warm-start`` forms; stored as the objects), the 15 gains as
+  ``{name: value}`` (``hushtune.names.GAIN_NAMES``; stored as the 15-list) or as 15 numbers, or
+  ``null``.
 - ``mission``: a mission name (packaged or stored), a list of waypoints ``{x, y, z,
   cruise_speed_m_s?}``, or ``{"waypoints": [...]}`` (the file ``POST /missions`` takes; stored as
   the list).
@@ -179,6 +182,31 @@ class ControllerRef(_Strict):
         return value
 
 
+class StudyRef(_Strict):
+    """Warm start from the best trial of a stored study, by id."""
+
+    study: DbId
+
+
+WARM_START_REFS = ("controller", "study")
+"""The stored rows a warm start may name: ``{"controller": ...}`` / ``"controller:ID"``, ``{"study": ID}``."""
+
+
+def _reference(value: str) -> dict[str, Any] | None:
+    """``"controller:ID-or-NAME"`` or ``"study:ID"`` as its object form; None for any other string."""
+    kind, sep, ref = value.partition(":")
+    if not sep or kind not in WARM_START_REFS:
+        return None
+    ref = ref.strip()
+    if not ref:
+        raise ValueError(f"{kind}: needs {'an id or a name' if kind == 'controller' else 'an id'}")
+    if ref.isascii() and ref.isdigit() and len(ref) <= 10:
+        return {kind: int(ref)}
+    if kind == "study":
+        raise ValueError(f"study:ID needs a study id (a positive integer), got {printable(ref)[:40]!r}")
+    return {kind: ref}
+
+
 class WaypointSpec(_Strict):
     """One waypoint [m] with an optional cruise speed [m/s] (null: the vehicle limit)."""
 
@@ -242,16 +270,21 @@ assert get_args(GainName) == GAIN_NAMES
 
 
 def warm_start_input(value: Any) -> Any:
-    """A warm start given as ``{gain name: value}`` (all 15) becomes its 15-list; else unchanged."""
+    """A warm start in its stored form: ``{gain name: value}`` (all 15) becomes its 15-list,
+    ``"controller:REF"`` / ``"study:ID"`` their objects; anything else is unchanged."""
     from services.gains import as_vector
 
-    if isinstance(value, dict) and "controller" not in value:
+    if isinstance(value, str):
+        ref = _reference(value.strip())
+        return value if ref is None else ref
+    if isinstance(value, dict) and not any(k in value for k in WARM_START_REFS):
         try:
             return as_vector(value, "warm_start")
         except FieldError as exc:
             where = exc.field.removeprefix("warm_start").lstrip(".")
             raise ValueError(
-                f"{where + ': ' if where else ''}{exc.reason}" + ('' if where else ' (or {"controller": id})')
+                f"{where + ': ' if where else ''}{exc.reason}"
+                + ('' if where else ' (or {"controller": id} or {"study": id})')
             ) from None
     return value
 
@@ -296,9 +329,10 @@ class StudySpec(_Strict):
     algorithm: str
     settings: dict[Key, SettingValue] = Field(default_factory=dict, max_length=MAX_SETTINGS_ITEMS)
     search_box: Literal["bounded", "wide"] | SearchBox = "bounded"
-    warm_start: str | ControllerRef | list[float] | dict[GainName, float] | None = Field(
+    warm_start: str | ControllerRef | StudyRef | list[float] | dict[GainName, float] | None = Field(
         "manual",
-        description="A named set, {\"controller\": id-or-name}, the 15 gains as {name: value} "
+        description="A named set, {\"controller\": id-or-name} or \"controller:ID-or-NAME\", "
+        "{\"study\": id} or \"study:ID\" (that study's best trial), the 15 gains as {name: value} "
         "(hushtune.names.GAIN_NAMES) or as 15 numbers in that order, or null.",
     )
     mission: MissionName | list[WaypointSpec] | MissionWaypoints = Field(
@@ -335,8 +369,8 @@ class StudySpec(_Strict):
     def _check_warm_start(cls, value: Any) -> Any:
         if isinstance(value, str) and value not in NAMED_WARM_STARTS:
             raise ValueError(
-                f"unknown warm start {value!r}; use one of {', '.join(NAMED_WARM_STARTS)}, "
-                f'{{"controller": id}}, {{gain name: value}}, {N_GAINS} numbers or null'
+                f"unknown warm start {printable(value)[:60]!r}; use one of {', '.join(NAMED_WARM_STARTS)}, "
+                f'controller:ID, study:ID, {{gain name: value}}, {N_GAINS} numbers or null'
             )
         if isinstance(value, list):
             if len(value) != N_GAINS:
@@ -378,7 +412,7 @@ class StudySpec(_Strict):
         return {"lower": self.search_box.lower, "upper": self.search_box.upper, "log": self.search_box.log}
 
 
-_UNION_MODELS = {"ControllerRef", "SearchBox", "WaypointSpec", "MissionWaypoints"}
+_UNION_MODELS = {"ControllerRef", "StudyRef", "SearchBox", "WaypointSpec", "MissionWaypoints"}
 # Tags pydantic adds to a path for the member of a union that failed (``warm_start.ControllerRef.
 # controller.int``); a path names the field itself.
 _UNION_TAGS = frozenset({"str", "int", "float", "bool", "none", "list", "dict", "constrained-str"})
@@ -391,7 +425,8 @@ def _path_part(part: Any) -> bool:
 
 _TYPE_HINTS = {
     "mission": f"must be {MISSION_FORMS}",
-    "warm_start": f'must be a name, {{"controller": id}}, {{gain name: value}}, {N_GAINS} numbers or null',
+    "warm_start": f'must be a name, {{"controller": id}}, {{"study": id}}, {{gain name: value}}, '
+    f"{N_GAINS} numbers or null",
     "search_box": 'must be "bounded", "wide" or {"lower": [...], "upper": [...]}',
 }
 

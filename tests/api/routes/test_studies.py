@@ -294,3 +294,58 @@ def test_ziegler_nichols_warm_start_uses_the_stored_controller(
         assert queries.get_study(s, sid).warm_start_gains == gains
     listed = client.get(f"{API}/controllers?source=ziegler-nichols", headers=keys.reader).json()
     assert [c["name"] for c in listed["data"]] == ["ziegler-nichols"]
+
+
+def test_warm_start_from_a_studys_best_in_every_form_the_cli_takes(client: TestClient, keys: Keys) -> None:
+    from services.store import queries
+
+    store = client.app.state.store
+    src = _create(client, keys.owner, name="source")["id"]
+    add_trials(store, src, [5.0, 2.0, 9.0])
+    with store.transaction() as s:
+        best = list(queries.best_trial(s, src).gains)
+        assert best != list(queries.get_study(s, src).warm_start_gains)
+    cgains = [0.5 + 0.1 * i for i in range(15)]
+    ctrl = client.post(f"{API}/controllers", json={"name": "mine", "gains": cgains}, headers=keys.owner)
+    assert ctrl.status_code == 201, ctrl.text
+    cid = ctrl.json()["id"]
+    for warm, stored, gains in [
+        ({"study": src}, {"study": src}, best),
+        (f"study:{src}", {"study": src}, best),
+        (f"controller:{cid}", {"controller": cid}, cgains),
+        ("controller:mine", {"controller": "mine"}, cgains),
+    ]:
+        body = _create(client, keys.owner, name="warm", warm_start=warm)
+        assert body["spec"]["warm_start"] == stored
+        with store.transaction() as s:
+            assert queries.get_study(s, body["id"]).warm_start_gains == pytest.approx(gains, rel=0, abs=0)
+
+
+@pytest.mark.parametrize(
+    ("warm", "message"),
+    [
+        ({"study": 999}, "no study 999"),
+        ("study:999", "no study 999"),
+        ("study:abc", "study:ID needs a study id"),
+        ({"study": 0}, ""),
+        ("controller:", "controller: needs an id or a name"),
+        ("controller:nope", "no controller"),
+    ],
+)
+def test_a_warm_start_reference_to_nothing_is_422_naming_the_field(
+    client: TestClient, keys: Keys, warm: object, message: str
+) -> None:
+    before = _count(client, keys)
+    r = client.post(f"{API}/studies", json={**MINIMAL_SPEC, "warm_start": warm}, headers=keys.owner)
+    assert r.status_code == 422, r.text
+    fields = r.json()["error"]["fields"]
+    assert any(f["field"].startswith("warm_start") and message in f["reason"] for f in fields), fields
+    assert _count(client, keys) == before
+
+
+def test_a_warm_start_from_a_study_without_trials_is_422(client: TestClient, keys: Keys) -> None:
+    src = _create(client, keys.owner, name="empty")["id"]
+    r = client.post(f"{API}/studies", json={**MINIMAL_SPEC, "warm_start": {"study": src}}, headers=keys.owner)
+    assert r.status_code == 422, r.text
+    [field] = r.json()["error"]["fields"]
+    assert field["field"] == "warm_start.study" and "has no completed trial yet (queued)" in field["reason"]
