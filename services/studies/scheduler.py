@@ -149,6 +149,8 @@ class Scheduler:
             serving the sources).
         chunk_size: candidates per executor task (default: the executor's).
         on_progress: called with a `Progress` after each ingest.
+        evaluation_cache: use the evaluation cache in deterministic scenarios (default); False
+            simulates every trial (the same trials and costs, only slower: for measurements).
         pause_on_stop: when ``stop`` is requested, pause the study (embedded
             ``hushtune tune``) instead of only releasing the lease for another scheduler.
         sources: other work sharing the executor (``services.executors.source``); each is
@@ -172,6 +174,7 @@ class Scheduler:
         chunk_size: int | None = None,
         on_progress: Callable[[Progress], None] | None = None,
         pause_on_stop: bool = False,
+        evaluation_cache: bool = True,
         sources: Sequence[WorkSource] = (),
     ) -> None:
         if max_attempts < 1:
@@ -188,6 +191,7 @@ class Scheduler:
         self.chunk_size = chunk_size
         self.on_progress = on_progress
         self.pause_on_stop = pause_on_stop
+        self.evaluation_cache = evaluation_cache
         self.stop_event = threading.Event()
         self.shared = SharedExecutor(executor, sources, self.stop_event)
         self._heartbeat_every = max(min(lease_ttl_s / 3.0, 1.0), 0.05)
@@ -358,7 +362,7 @@ class Scheduler:
                 warm_start=study.warm_start_gains,
             )
         ctx = _Ctx(study_id=study.id, spec=spec, scenario=study.scenario, optimizer=optimizer)
-        if deterministic(study.scenario, spec.turbulence.seeding):
+        if self.evaluation_cache and deterministic(study.scenario, spec.turbulence.seeding):
             ctx.cache = self._load_cache(s, study)
         return ctx
 

@@ -182,3 +182,54 @@ def test_bad_arguments_are_one_line_and_exit_2(tmp_path: Path, args: list[str], 
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], out.stderr
     assert not db.exists()
+
+
+@pytest.mark.slow
+@pytest.mark.integration
+def test_reproduce_on_celery_workers_gives_the_embedded_tables_bit_for_bit(tmp_path: Path) -> None:
+    """``reproduce --executor celery`` with a real ``hushtune worker``: the same trials and Tables.
+
+    The closest smaller version of ``reproduce --quick --executor celery`` (two algorithms, both
+    calm and turbulent cases, 60 evaluations each): GWO on the paper's schedule collapses its
+    last planned generation, so the evaluation cache is exercised on the distributed path too.
+    """
+    from services.studies.testing import celery_workers
+    from tests.conftest import REDIS_TEST_DB, REDIS_TEST_URL, redis_alive
+
+    if not redis_alive():
+        pytest.skip("Redis is not running on 127.0.0.1:6379")
+    subprocess.run(["redis-cli", "-n", REDIS_TEST_DB, "flushdb"], capture_output=True, check=True)
+    common = ["--algorithms", "gwo,pso", "--cases", "2,3", "--evals", "60", "--json"]
+    local_url, celery_url = f"sqlite:///{tmp_path / 'local.db'}", f"sqlite:///{tmp_path / 'celery.db'}"
+    local = _run(*common, "--db", local_url, "--workers", "1", timeout=600)
+    assert local.returncode == 0, local.stderr[-3000:]
+    with celery_workers(REDIS_TEST_URL, 1, log_dir=tmp_path):
+        remote = subprocess.run(
+            [sys.executable, "-m", "services.cli", "reproduce", *common, "--db", celery_url,
+             "--executor", "celery", "--broker", REDIS_TEST_URL],
+            cwd=REPO, env=python_env(), capture_output=True, text=True, timeout=600,
+        )  # fmt: skip
+    assert remote.returncode == 0, remote.stderr[-3000:]
+
+    def trials(url: str) -> list[tuple[Any, ...]]:
+        store = open_store(url)
+        try:
+            with store.transaction() as s:
+                rows = s.execute(
+                    select(Study.name, Trial.number, Trial.seed, Trial.gains, Trial.cost, Trial.cached_from)
+                    .join(Study, Study.id == Trial.study_id)
+                    .order_by(Study.id, Trial.number)
+                ).all()
+                return [(n.rsplit("-", 2)[-2:], k, seed, g, c, cf is None) for n, k, seed, g, c, cf in rows]
+        finally:
+            store.dispose()
+
+    a, b = trials(local_url), trials(celery_url)
+    assert len(a) == 4 * 60 and a == b
+    assert sum(not simulated for *_, simulated in b) >= 2 * 29  # each GWO study's collapsed generation
+
+    def table4(out: str) -> list[list[float]]:
+        rows = json.loads(out)["tables"]["table4"]["rows"]
+        return [[r["cases"][c]["ours"] for c in ("2", "3")] for r in rows]
+
+    assert table4(local.stdout) == table4(remote.stdout)
