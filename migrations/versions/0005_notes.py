@@ -4,8 +4,8 @@ Adds ``studies.note`` and ``controllers.note`` (``TEXT``, not null, empty by def
 rows get the empty note). A note is free text of at most 2000 characters, checked before it is
 written (``services.studies.spec.Description``: tab and newlines but no other control character).
 
-Revision ID: 0004_notes
-Revises: 0003_flights
+Revision ID: 0005_notes
+Revises: 0004_evaluation_cache
 Create Date: 2026-12-21
 """
 
@@ -16,8 +16,8 @@ from collections.abc import Sequence
 import sqlalchemy as sa
 from alembic import op
 
-revision: str = "0004_notes"
-down_revision: str | None = "0003_flights"
+revision: str = "0005_notes"
+down_revision: str | None = "0004_evaluation_cache"
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 
