@@ -1,13 +1,19 @@
-"""Trials -> public schemas: the full record, and listing rows holding only the asked fields."""
+"""Trials -> public schemas: the full record, listing rows holding only the asked fields, exports."""
 
 from __future__ import annotations
 
+import csv
+import io
+import json
+from collections.abc import Iterator
 from typing import Any
 
 from api.schemas.trials import TRIAL_ROW_FIELDS, TrialPublic, TrialRow, TrialTimings
 from hushtune.errors import FieldError
-from hushtune.names import METRIC_NAMES, TERM_NAMES
+from hushtune.names import GAIN_NAMES, METRIC_NAMES, TERM_NAMES
 from services.gains import named as to_named
+from services.store.db import Store
+from services.store.queries import TrialFilter, iter_trials
 
 DEFAULT_FIELDS = ("id", "number", "generation", "status", "cost", "completed_at")
 
@@ -47,6 +53,8 @@ def trial_row(row: Any, fields: tuple[str, ...]) -> TrialRow:
             item[f] = indicators_of(row)
         elif f == "gains":
             item[f] = to_named(row.gains)
+        elif f == "evaluation_s":
+            item[f] = row.eval_wall_time_s
         else:
             item[f] = getattr(row, f)
     return TrialRow(**item)
@@ -78,3 +86,90 @@ def trial_public(trial: Any) -> TrialPublic:
             elapsed_s=trial.elapsed_s,
         ),
     )
+
+
+# --- exports ------------------------------------------------------------------------------------
+EXPORT_FIELDS = (
+    "number",
+    "generation",
+    "status",
+    "seed",
+    "cost",
+    "terms",
+    "abort_reason",
+    "error",
+    "attempts",
+    "worker",
+    "completed_at",
+    "elapsed_s",
+    "evaluation_s",
+    "indicators",
+    "gains",
+)
+"""The fields of an exported trial, in column order (the JSON export's keys)."""
+_NESTED = {"terms": TERM_NAMES, "indicators": METRIC_NAMES, "gains": GAIN_NAMES}
+EXPORT_COLUMNS: tuple[str, ...] = tuple(c for f in EXPORT_FIELDS for c in _NESTED.get(f, (f,)))
+"""The CSV header: the fields with terms, indicators and the 15 gains (vector order) spread out."""
+EXPORT_MEDIA = {"csv": "text/csv; charset=utf-8", "json": "application/json"}
+_CHUNK = 1000  # rows per chunk sent
+
+
+def export_record(row: Any) -> dict[str, Any]:
+    """One trial as the JSON export holds it: every field, nested objects by name."""
+    out: dict[str, Any] = {}
+    for f in EXPORT_FIELDS:
+        if f == "terms":
+            out[f] = terms_of(row)
+        elif f == "indicators":
+            out[f] = indicators_of(row)
+        elif f == "gains":
+            out[f] = to_named(row.gains)
+        elif f == "evaluation_s":
+            out[f] = row.eval_wall_time_s
+        elif f == "completed_at":
+            out[f] = row.completed_at.isoformat() if row.completed_at is not None else None
+        else:
+            out[f] = getattr(row, f)
+    return out
+
+
+def _csv_cells(record: dict[str, Any]) -> list[Any]:
+    cells: list[Any] = []
+    for f in EXPORT_FIELDS:
+        if f in _NESTED:
+            cells.extend(record[f][c] for c in _NESTED[f])
+        else:
+            cells.append(record[f])
+    return cells
+
+
+def export_chunks(store: Store, study_id: int, fmt: str, *, sort: str, filters: TrialFilter) -> Iterator[str]:
+    """The export as text chunks of about a thousand trials, read in one transaction.
+
+    CSV floats are written by ``repr`` (shortest round-trip form), so a parsed export equals the
+    stored values exactly; an empty cell is a missing value.
+    """
+    with store.transaction() as session:
+        rows = iter_trials(session, study_id, fields=EXPORT_FIELDS, sort=sort, filters=filters)
+        if fmt == "csv":
+            buf = io.StringIO()
+            writer = csv.writer(buf, lineterminator="\n")
+            writer.writerow(EXPORT_COLUMNS)
+            for i, row in enumerate(rows, 1):
+                writer.writerow(_csv_cells(export_record(row)))
+                if i % _CHUNK == 0:
+                    yield buf.getvalue()
+                    buf.seek(0)
+                    buf.truncate()
+            yield buf.getvalue()
+            return
+        parts: list[str] = []
+        first = True
+        yield "["
+        for row in rows:
+            parts.append(("\n" if first else ",\n") + json.dumps(export_record(row), allow_nan=False))
+            first = False
+            if len(parts) == _CHUNK:
+                yield "".join(parts)
+                parts.clear()
+        yield "".join(parts) + "\n]\n"

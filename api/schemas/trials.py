@@ -9,12 +9,17 @@ from pydantic import Field
 
 from api.schemas.common import Page, PublicModel
 from hushtune import names
+from services.store.queries import TRIAL_SORT_KEYS
 
 if TYPE_CHECKING:  # mypy cannot read a Literal built at run time; the values are strings
     TrialStatus = str
+    TrialSort = str
 else:
     TrialStatus = Literal[tuple(names.TrialStatus)]
     """``hushtune.names.TrialStatus`` as a literal, so the OpenAPI schema lists the values inline."""
+    TrialSort = Literal[TRIAL_SORT_KEYS]
+    """``services.store.queries.TRIAL_SORT_KEYS``: a column, ``-`` for descending."""
+ExportFormat = Literal["csv", "json"]
 
 
 class TrialTimings(PublicModel):
@@ -60,10 +65,12 @@ TRIAL_ROW_FIELDS = (
     "terms",
     "indicators",
     "abort_reason",
+    "error",
     "attempts",
     "worker",
     "completed_at",
     "elapsed_s",
+    "evaluation_s",
 )
 
 
@@ -79,11 +86,15 @@ class TrialRow(PublicModel):
     gains: dict[str, float] | None = None
     terms: dict[str, float | None] | None = None
     indicators: dict[str, float | int | None] | None = None
-    abort_reason: str | None = None
+    abort_reason: str | None = Field(
+        default=None, description="Why the flight stopped early (None: it did not)."
+    )
+    error: str | None = Field(default=None, description="Why a failed trial failed.")
     attempts: int | None = None
     worker: str | None = None
     completed_at: dt.datetime | None = None
-    elapsed_s: float | None = None
+    elapsed_s: float | None = Field(default=None, description="Active study seconds when the trial finished.")
+    evaluation_s: float | None = Field(default=None, description="Wall time of the simulation itself [s].")
 
 
 class TrialsPublic(Page):
@@ -100,3 +111,26 @@ class TrialCostsPublic(PublicModel):
     number: list[int] = Field(description="Trial numbers, increasing.")
     cost: list[float]
     elapsed_s: list[float | None] = Field(description="Active study seconds when each trial finished.")
+    abort_reason: list[str | None] = Field(
+        description="Why each flight stopped early (None: it did not); aborted flights carry a penalty cost."
+    )
+
+
+class ImportancePublic(PublicModel):
+    """One gain's share of the variance of the (transformed) cost."""
+
+    gain: str
+    importance: float = Field(description="Share of the explained variance; the 15 sum to 1 (0 when none).")
+    first_order: float = Field(description="Share of the total variance this gain alone explains (0..1).")
+
+
+class ImportancesPublic(PublicModel):
+    """Gain importances of a study (``services.studies.importance``)."""
+
+    method: str = Field(description="How the importances were computed.")
+    scale: str = Field(description="Transform of the cost before the decomposition: log or linear.")
+    trials_used: int
+    trials_complete: int
+    bins: int
+    explained: float = Field(description="Sum of the first-order shares: how much the gains explain alone.")
+    data: list[ImportancePublic] = Field(description="Every gain, most important first.")

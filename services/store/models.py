@@ -52,6 +52,8 @@ __all__ = ["FINAL_STUDY_STATUSES", "FINAL_TRIAL_STATUSES", "METRIC_NAMES", "TERM
 STUDY_STATUSES: tuple[str, ...] = tuple(StudyStatus)
 RUNNABLE_STATUSES = RUNNABLE_STUDY_STATUSES
 TRIAL_STATUSES: tuple[str, ...] = tuple(TrialStatus)
+TRIAL_SORT_COLUMNS: tuple[str, ...] = ("status", "cost", *TERM_NAMES, "elapsed_s", "abort_reason")
+"""The trial columns a trial table sorts by besides ``number``, each with its own index."""
 
 # Stable constraint names so Alembic (and SQLite batch mode) can refer to them.
 NAMING_CONVENTION = {
@@ -267,10 +269,11 @@ class Trial(_EvaluationColumns, Base):
 
     __table_args__ = (
         UniqueConstraint("study_id", "number", name="uq_trials_study_id_number"),
-        Index("ix_trials_study_id_status", "study_id", "status"),
-        Index("ix_trials_study_id_cost", "study_id", "cost"),
         # The scheduler's "asked but not told" query: the current generation only.
         Index("ix_trials_study_id_generation", "study_id", "generation"),
+        # One index per sortable column of the trial table, ending in the number (the tie-break):
+        # a sorted page is an index range scan however deep it is (migration 0004).
+        *(Index(f"ix_trials_study_id_{c}", "study_id", c, "number") for c in TRIAL_SORT_COLUMNS),
     )
 
 

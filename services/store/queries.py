@@ -10,7 +10,7 @@ campaign, owner and creation time; controllers and missions by their unique name
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -26,6 +26,7 @@ from hushtune.names import (
 from services.store.models import (
     METRIC_NAMES,
     TERM_NAMES,
+    TRIAL_SORT_COLUMNS,
     TRIAL_STATUSES,
     ApiKey,
     Campaign,
@@ -39,12 +40,13 @@ from services.store.models import (
 ZIEGLER_NICHOLS_CONTROLLER = "ziegler-nichols"
 """The fixed name of the stored automated Ziegler-Nichols controller (source ``ziegler-nichols``)."""
 
-TrialSort = Literal["number", "-number", "cost", "-cost"]
 ConvergenceX = Literal["evaluations", "wall_time"]
 ResultRow = Any
 """A SQLAlchemy ``Row`` of selected columns, read by attribute (``row.id``, ``row.status``)."""
 Improvement = tuple[int, float, float | None]
 """A trial that improved the best so far: ``(number, cost, elapsed_s)``."""
+CostRow = tuple[int, float, float | None, str | None]
+"""A complete trial in the convergence scatter: ``(number, cost, elapsed_s, abort_reason)``."""
 
 
 """Largest id an ``Integer`` primary key holds on PostgreSQL: a larger one names no row."""
@@ -239,12 +241,123 @@ TRIAL_FIELD_COLUMNS: dict[str, tuple[str, ...]] = {
     "terms": TERM_NAMES,
     "indicators": METRIC_NAMES,
     "abort_reason": ("abort_reason",),
+    "error": ("error",),
     "attempts": ("attempts",),
     "worker": ("worker",),
     "completed_at": ("completed_at",),
     "elapsed_s": ("elapsed_s",),
+    "evaluation_s": ("eval_wall_time_s",),
 }
 """The columns each selectable field of a trial listing reads."""
+
+TRIAL_SORT_KEYS: tuple[str, ...] = tuple(
+    f"{sign}{c}" for c in ("number", *TRIAL_SORT_COLUMNS) for sign in ("", "-")
+)
+"""``sort=`` values of a trial listing: a column ascending, or with ``-`` descending."""
+
+
+@dataclass(frozen=True)
+class TrialFilter:
+    """Which trials of a study a listing or an export holds (every given condition holds).
+
+    Attributes:
+        status: one trial status.
+        aborted: True: only flights that ended early (an abort reason is stored); False: only
+            trials without one.
+        cost_min: cost >= this (trials without a cost never match a cost bound).
+        cost_max: cost <= this.
+        reason: case-insensitive substring of the abort reason or of a failed trial's error.
+    """
+
+    status: str | None = None
+    aborted: bool | None = None
+    cost_min: float | None = None
+    cost_max: float | None = None
+    reason: str | None = None
+
+    def conditions(self) -> list[ColumnElement[bool]]:
+        """The WHERE conditions (besides the study) of this filter."""
+        out: list[ColumnElement[bool]] = []
+        if self.status is not None:
+            out.append(status_in(self.status))
+        if self.aborted is not None:
+            out.append(Trial.abort_reason.is_not(None) if self.aborted else Trial.abort_reason.is_(None))
+        if self.cost_min is not None:
+            out.append(Trial.cost >= self.cost_min)
+        if self.cost_max is not None:
+            out.append(Trial.cost <= self.cost_max)
+        if self.reason:
+            needle = self.reason.lower()
+            out.append(
+                (
+                    Trial.abort_reason.is_not(None)
+                    & func.lower(Trial.abort_reason).contains(needle, autoescape=True)
+                )
+                | (Trial.error.is_not(None) & func.lower(Trial.error).contains(needle, autoescape=True))
+            )
+        return out
+
+    @property
+    def only_status(self) -> bool:
+        """Nothing but (at most) a status: the study's counters answer the count."""
+        return self.aborted is None and self.cost_min is None and self.cost_max is None and not self.reason
+
+
+def count_matching(session: Session, study_id: int, filters: TrialFilter) -> int | None:
+    """Trials of a study that pass ``filters`` (None: no such study).
+
+    A filter on the status alone is answered by the counters (``count_trials``); any other is
+    counted on the indexes of migration 0004.
+    """
+    if filters.only_status:
+        return count_trials(session, study_id, filters.status)
+    if session.scalar(select(Study.id).where(Study.id == study_id)) is None:
+        return None
+    where = [Trial.study_id == study_id, *filters.conditions()]
+    return int(session.scalar(select(func.count()).select_from(Trial).where(*where)) or 0)
+
+
+def _sort_parts(sort: str) -> tuple[Any, bool]:
+    desc = sort.startswith("-")
+    name = sort.lstrip("-")
+    if name not in ("number", *TRIAL_SORT_COLUMNS):
+        raise ValueError(f"sort: unknown trial sort {sort!r}")
+    return getattr(Trial, name), desc
+
+
+def page_numbers(
+    session: Session, study_id: int, *, sort: str, filters: TrialFilter, limit: int, offset: int
+) -> list[int]:
+    """The numbers of one sorted page of a study's trials, read from the sort column's index.
+
+    Order: the column (ascending, or descending with ``-``), ties by number in the same direction;
+    trials without a value (unfinished, or failed for a term) come last, by number. The two parts
+    are two index range scans, so no query sorts the study (PostgreSQL cannot read a ``DESC NULLS
+    LAST`` order backwards off an ascending index, and SQLite puts NULLs first).
+    """
+    col, desc = _sort_parts(sort)
+    base = [Trial.study_id == study_id, *filters.conditions()]
+    order = (col.desc(), Trial.number.desc()) if desc else (col.asc(), Trial.number.asc())
+
+    def numbers(where: Sequence[ColumnElement[bool]], by: Sequence[Any], lim: int, off: int) -> list[int]:
+        stmt = select(Trial.number).where(*where).order_by(*by).limit(lim).offset(off)
+        return [int(n) for n in session.scalars(stmt)]
+
+    if col is Trial.number or col is Trial.status:  # never NULL
+        return numbers(base, order, limit, offset)
+    valued = numbers([*base, col.is_not(None)], order, limit, offset)
+    if len(valued) == limit:
+        return valued
+    if valued:
+        n_valued = offset + len(valued)
+    else:
+        n_valued = int(
+            session.scalar(select(func.count()).select_from(Trial).where(*base, col.is_not(None))) or 0
+        )
+    rest = numbers(
+        [*base, col.is_(None)], (Trial.number.asc(),), limit - len(valued), max(0, offset - n_valued)
+    )
+    return valued + rest
 
 
 def list_trials(
@@ -252,32 +365,59 @@ def list_trials(
     study_id: int,
     *,
     fields: Sequence[str] = ("id", "number", "status", "cost"),
-    sort: TrialSort = "number",
-    status: str | None = None,
+    sort: str = "number",
+    filters: TrialFilter | None = None,
     limit: int = 100,
     offset: int = 0,
 ) -> list[ResultRow]:
-    """A page of a study's trials holding only the columns ``fields`` need.
+    """A page of a study's trials holding only the columns ``fields`` need (and the number).
+
+    The page's numbers come from the sort column's index (``page_numbers``), then its rows by
+    ``(study_id, number)``: a "deferred join", so a deep page skips index entries, not rows.
 
     Args:
         fields: keys of ``TRIAL_FIELD_COLUMNS``.
-        sort: by number or cost, ``-`` for descending; unfinished trials (no cost) sort last.
-        status: only trials with this status.
+        sort: one of ``TRIAL_SORT_KEYS``; trials without a value sort last.
+        filters: which trials (default: all).
     """
-    names = sorted({c for f in fields for c in TRIAL_FIELD_COLUMNS[f]})
-    cols = [getattr(Trial, c) for c in names]
-    where = [Trial.study_id == study_id]
-    if status is not None:
-        where.append(status_in(status))
-    order = {
-        "number": (Trial.number.asc(),),
-        "-number": (Trial.number.desc(),),
-        "cost": (Trial.cost.asc().nulls_last(), Trial.number.asc()),
-        "-cost": (Trial.cost.desc().nulls_last(), Trial.number.asc()),
-    }[sort]
-    return list(
-        session.execute(select(*cols).where(*where).order_by(*order).limit(limit).offset(offset)).all()
+    nums = page_numbers(
+        session, study_id, sort=sort, filters=filters or TrialFilter(), limit=limit, offset=offset
     )
+    if not nums:
+        return []
+    names = sorted({"number", *(c for f in fields for c in TRIAL_FIELD_COLUMNS[f])})
+    cols = [getattr(Trial, c) for c in names]
+    rows = session.execute(select(*cols).where(Trial.study_id == study_id, Trial.number.in_(nums))).all()
+    at = {n: i for i, n in enumerate(nums)}
+    return sorted(rows, key=lambda r: at[r.number])
+
+
+def iter_trials(
+    session: Session,
+    study_id: int,
+    *,
+    fields: Sequence[str],
+    sort: str = "number",
+    filters: TrialFilter | None = None,
+    chunk: int = 2000,
+) -> Iterator[ResultRow]:
+    """Every trial of a study that passes ``filters``, in ``sort`` order, ``chunk`` rows at a time.
+
+    The same order as ``list_trials`` (valued rows, then those without a value by number), streamed
+    from the database (a server-side cursor on PostgreSQL) in the caller's one transaction, so an
+    export of 100,000 trials is one consistent snapshot and never held in memory whole.
+    """
+    col, desc = _sort_parts(sort)
+    base = [Trial.study_id == study_id, *(filters or TrialFilter()).conditions()]
+    names = sorted({"number", *(c for f in fields for c in TRIAL_FIELD_COLUMNS[f])})
+    cols = [getattr(Trial, c) for c in names]
+    order = (col.desc(), Trial.number.desc()) if desc else (col.asc(), Trial.number.asc())
+    parts: list[tuple[list[ColumnElement[bool]], tuple[Any, ...]]] = [(base, order)]
+    if col is not Trial.number and col is not Trial.status:
+        parts = [([*base, col.is_not(None)], order), ([*base, col.is_(None)], (Trial.number.asc(),))]
+    for where, by in parts:
+        stmt = select(*cols).where(*where).order_by(*by).execution_options(yield_per=chunk)
+        yield from session.execute(stmt)
 
 
 # --- convergence --------------------------------------------------------------------------------
@@ -346,8 +486,8 @@ def complete_costs(session: Session, study_id: int, lo: int, hi: int | None) -> 
     return [(int(r.number), float(r.cost), r.elapsed_s) for r in session.execute(stmt)]
 
 
-def trial_costs(session: Session, study_id: int, points: int) -> tuple[int, list[Improvement]]:
-    """Every complete trial's ``(number, cost, elapsed_s)``, or at most ``points`` of them.
+def trial_costs(session: Session, study_id: int, points: int) -> tuple[int, list[CostRow]]:
+    """Every complete trial's ``(number, cost, elapsed_s, abort_reason)``, or at most ``points`` of them.
 
     When a study has more complete trials than ``points``, the trials are cut into ``points // 2``
     runs of consecutive numbers and each run keeps its cheapest and its most expensive trial (one
@@ -356,10 +496,11 @@ def trial_costs(session: Session, study_id: int, points: int) -> tuple[int, list
     by number.
     """
     where = [Trial.study_id == study_id, status_in(TrialStatus.COMPLETE), Trial.cost.is_not(None)]
+    cols = (Trial.number, Trial.cost, Trial.elapsed_s, Trial.abort_reason)
     count = int(session.scalar(select(func.count()).select_from(Trial).where(*where)) or 0)
     if count <= points:
-        stmt = select(Trial.number, Trial.cost, Trial.elapsed_s).where(*where).order_by(Trial.number)
-        return count, [(int(r.number), float(r.cost), r.elapsed_s) for r in session.execute(stmt)]
+        stmt = select(*cols).where(*where).order_by(Trial.number)
+        return count, [_cost_row(r) for r in session.execute(stmt)]
     top = int(session.scalar(select(func.max(Trial.number)).where(*where)) or 0)
     width = max(1, -(-(top + 1) // max(1, points // 2)))  # ceil: numbers per run
     run = Trial.number // width
@@ -368,6 +509,7 @@ def trial_costs(session: Session, study_id: int, points: int) -> tuple[int, list
             Trial.number,
             Trial.cost,
             Trial.elapsed_s,
+            Trial.abort_reason,
             func.row_number().over(partition_by=run, order_by=(Trial.cost.asc(), Trial.number)).label("lo"),
             func.row_number().over(partition_by=run, order_by=(Trial.cost.desc(), Trial.number)).label("hi"),
         )
@@ -375,11 +517,24 @@ def trial_costs(session: Session, study_id: int, points: int) -> tuple[int, list
         .subquery()
     )
     stmt = (
-        select(ranked.c.number, ranked.c.cost, ranked.c.elapsed_s)
+        select(ranked.c.number, ranked.c.cost, ranked.c.elapsed_s, ranked.c.abort_reason)
         .where((ranked.c.lo == 1) | (ranked.c.hi == 1))
         .order_by(ranked.c.number)
     )
-    return count, [(int(r.number), float(r.cost), r.elapsed_s) for r in session.execute(stmt)]
+    return count, [_cost_row(r) for r in session.execute(stmt)]
+
+
+def complete_gains(session: Session, study_id: int, every: int = 1) -> list[tuple[float, list[float]]]:
+    """``(cost, gains)`` of the complete trials whose number is a multiple of ``every``."""
+    where = [Trial.study_id == study_id, status_in(TrialStatus.COMPLETE), Trial.cost.is_not(None)]
+    if every > 1:
+        where.append(Trial.number % every == 0)
+    stmt = select(Trial.cost, Trial.gains).where(*where).order_by(Trial.number)
+    return [(float(r.cost), list(r.gains)) for r in session.execute(stmt)]
+
+
+def _cost_row(r: ResultRow) -> CostRow:
+    return (int(r.number), float(r.cost), r.elapsed_s, r.abort_reason)
 
 
 # --- controllers and missions -------------------------------------------------------------------

@@ -241,10 +241,10 @@ def convergence(
 
 @dataclass(frozen=True)
 class TrialCosts:
-    """Every complete trial's (number, cost, active seconds), or each run's extremes past ``points``."""
+    """Each complete trial's (number, cost, active s, abort reason), or each run's extremes."""
 
     count: int
-    rows: list[Improvement]
+    rows: list[queries.CostRow]
 
 
 _COSTS: OrderedDict[tuple[int, Any, int, int], TrialCosts] = OrderedDict()

@@ -89,7 +89,7 @@ def test_trials_sort_filter_page_and_count(store: Store) -> None:
         by_cost = numbers(sort="cost")
         worst = numbers(sort="-cost", limit=1)
         page = numbers(limit=2, offset=1)
-        failed = numbers(status="failed")
+        failed = numbers(filters=queries.TrialFilter(status="failed"))
         rows = queries.list_trials(s, sid, fields=("terms", "gains"), limit=1)
         counts = {st: queries.count_trials(s, sid, st) for st in ("pending", "running", "complete", "failed")}
         total = queries.count_trials(s, sid)
@@ -99,7 +99,7 @@ def test_trials_sort_filter_page_and_count(store: Store) -> None:
             queries.status_in("done")
     # The unfinished trial has no cost and sorts last either way; ties by number.
     assert by_cost == [1, 3, 2, 4, 0, 5] and worst == [0] and page == [1, 2] and failed == [2]
-    assert set(rows[0]._fields) == {"gains", *TERM_NAMES}
+    assert set(rows[0]._fields) == {"number", "gains", *TERM_NAMES}  # the number orders the page
     # `_fill` counts every costed trial as complete (the counters are the store's truth).
     assert counts == {"pending": 0, "running": 1, "complete": 5, "failed": 0} and total == 6
     assert missing is None
