@@ -8,9 +8,12 @@ Measured over HTTP with a real key:
   `GET /studies/{id}/trials?limit=100` (sequential requests after a warm-up), and the latency of
   the very first convergence request (`cold_ms_convergence`, before the server's curve cache has
   the study's finished prefix);
+- `p95_ms_trial_table`: the dashboard's trial table pages (issue 17): 50 rows with the table's
+  fields, sorted by each sortable column both ways, at offsets spread over the whole study (the
+  last page included), with and without its filters (aborted flights, a cost range, a reason);
 - 200 read requests from 20 concurrent clients (a mix of the three), counting errors.
 
-Targets: convergence and study <= 100 ms p95, trials <= 50 ms p95, no errors.
+Targets: convergence and study <= 100 ms p95, trials and trial table <= 50 ms p95, no errors.
 Writes `benchmarks/results/api.json`. The machine is shared, so numbers may be pessimistic.
 
 Run: `.venv/bin/python benchmarks/api.py [--trials 100000] [--requests 200]`
@@ -40,7 +43,8 @@ import psycopg  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results" / "api.json"
 ADMIN_URL = "postgresql://postgres@127.0.0.1:5432/test"
-DB_NAME = "hushtune_bench_api"
+DB_NAME = os.environ.get("HUSHTUNE_BENCH_DB", "hushtune_bench_api")
+ABORTED_EVERY = 20  # every 20th trial is an aborted flight (abort reason, penalty-sized cost)
 TERMS = (
     "mission_time", "final_distance", "attitude_oscillation", "thrust_oscillation",
     "completion", "overshoot", "power", "noise", "no_movement",
@@ -75,19 +79,23 @@ def populate(url: str, n_trials: int) -> tuple[int, str]:
     costs = 150.0 + 400.0 * rng.random(n_trials) * np.exp(-np.arange(n_trials) / (n_trials / 8))
     cols = ["study_id", "number", "generation", "gains", "seed", "status", "attempts", "failures", "cost",
             "created_at", "dispatched_at", "completed_at", "elapsed_s", "eval_wall_time_s",
-            "mission_time_s", "mean_power_w", "mean_swl_db", "worker", *TERMS]  # fmt: skip
+            "mission_time_s", "mean_power_w", "mean_swl_db", "worker", "abort_reason", *TERMS]  # fmt: skip
     t0 = time.time()
     pg = url.replace("postgresql+psycopg://", "postgresql://")
     with psycopg.connect(pg) as conn, conn.cursor() as cur:
         with cur.copy(f"COPY trials ({', '.join(cols)}) FROM STDIN") as copy:
             for i in range(n_trials):
                 gains = json.dumps([round(float(g), 6) for g in rng.random(15)])
-                c = float(costs[i])
+                aborted = i % ABORTED_EVERY == 7
+                c = float(costs[i]) + (5000.0 if aborted else 0.0)
                 stamp = "2026-01-01 00:00:00+00"
+                terms = [c * (k + 1) / 45.0 for k in range(len(TERMS))]  # sums to c
                 copy.write_row(
                     [study_id, i, i // 30, gains, 0, "complete", 1, 0, c, stamp, stamp, stamp,
-                     0.5 * (i + 1), 0.4, 60.0, 400.0, 85.0, "bench", *([c / len(TERMS)] * len(TERMS))]
+                     0.5 * (i + 1), 0.4, 60.0, 400.0, 85.0, "bench",
+                     "attitude_divergence" if aborted else None, *terms]
                 )  # fmt: skip
+                costs[i] = c
         best = int(np.argmin(costs))
         cur.execute("SELECT id FROM trials WHERE study_id = %s AND number = %s", (study_id, best))
         best_id = cur.fetchone()[0]
@@ -144,6 +152,36 @@ def timed(client: httpx.Client, path: str, n: int) -> tuple[list[float], int]:
     return times, errors
 
 
+TABLE_FIELDS = "number,status,cost,terms,abort_reason,error,elapsed_s,evaluation_s"
+TABLE_SORTS = ("number", "status", "cost", *TERMS, "elapsed_s", "abort_reason")
+TABLE_FILTERS = ("", "&aborted=true", "&status=complete&aborted=false", "&cost_min=200&cost_max=400",
+                 "&reason=attitude")  # fmt: skip
+
+
+def table_paths(study_id: int, n_trials: int, n: int) -> list[str]:
+    """`n` trial table pages: every sort both ways, offsets over the whole study, every filter."""
+    rng = random.Random(17)
+    out = []
+    for k in range(n):
+        sort = ("-" if k % 2 else "") + TABLE_SORTS[(k // 2) % len(TABLE_SORTS)]
+        offset = n_trials - 50 if k % 10 == 9 else 50 * rng.randrange(n_trials // 50)
+        filt = TABLE_FILTERS[k % len(TABLE_FILTERS)]
+        if filt:
+            offset = 50 * rng.randrange(4)  # filtered tables are short: their first pages
+        out.append(f"/studies/{study_id}/trials?fields={TABLE_FIELDS}&limit=50&sort={sort}&offset={offset}{filt}")
+    return out
+
+
+def timed_each(client: httpx.Client, paths: list[str]) -> tuple[list[float], int]:
+    times, errors = [], 0
+    for path in paths:
+        t = time.perf_counter()
+        r = client.get(path)
+        times.append((time.perf_counter() - t) * 1000.0)
+        errors += r.status_code != 200
+    return times, errors
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=100_000)
@@ -178,6 +216,11 @@ def main() -> int:
                 errors += errs
                 results[f"p95_ms_{name}"] = round(p95(times), 2)
                 results[f"median_ms_{name}"] = round(float(np.median(times)), 2)
+            timed_each(client, table_paths(study_id, args.trials, 40))  # warm-up: plans of every sort
+            times, errs = timed_each(client, table_paths(study_id, args.trials, args.requests))
+            errors += errs
+            results["p95_ms_trial_table"] = round(p95(times), 2)
+            results["median_ms_trial_table"] = round(float(np.median(times)), 2)
         # Concurrent reads: `clients` threads share `concurrent` requests over the three endpoints.
         todo = [random.Random(i).choice(list(paths.values())) for i in range(args.concurrent)]
         lock = threading.Lock()
@@ -217,7 +260,7 @@ def main() -> int:
         proc.wait(timeout=20)
     results["trials_stored"] = args.trials
     results["database"] = "postgresql"
-    results["targets"] = "convergence,study <= 100 ms p95; trials <= 50 ms p95; 0 errors"
+    results["targets"] = "convergence,study <= 100 ms p95; trials, trial_table <= 50 ms p95; 0 errors"
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(results, indent=2) + "\n")
     width = max(len(k) for k in results)
@@ -227,6 +270,7 @@ def main() -> int:
         results["p95_ms_convergence"] <= 100
         and results["p95_ms_study"] <= 100
         and results["p95_ms_trials"] <= 50
+        and results["p95_ms_trial_table"] <= 50
         and results["errors"] == 0
     )
     print("targets met" if ok else "TARGETS MISSED")

@@ -8,7 +8,14 @@ from navigation start (`performance.now()`, checked every animation frame):
 
 - `time_to_first_chart_ms`: the convergence chart holds its traces (best so far and every trial);
 - `time_to_interactive_ms`: the convergence and decomposition charts and the 15 gains are shown;
-- `reload_time_to_first_chart_ms`: the same tab reloaded (plotly.js from the browser's caches).
+- `reload_time_to_first_chart_ms`: the same tab reloaded (plotly.js from the browser's caches);
+- `first_chart_ms`: the issue's figure, the same as `time_to_first_chart_ms` (median of the warm loads);
+- `trial_table_p95_ms`: the trial table in that page, from a click (a column header: sort; next;
+  a page number typed: a deep page) to its new rows in the DOM, p95 over `--table-actions` clicks.
+
+The study page draws its convergence and decomposition charts itself (`api/dashboard/chart.js`)
+and loads plotly.js only when a chart that needs it is shown (the parallel coordinates, further
+down), so the first chart no longer waits for plotly.js to be compiled (2-4 s here).
 
 The first load (`cold`: the server's curve cache is empty) is reported, and the median of the
 following loads (a fresh browser context each, so nothing is cached in the page). Target: first
@@ -16,7 +23,7 @@ chart under 1 s. For scale, `plotly_only_first_chart_ms`: an empty page that loa
 and draws a 2-point chart (compiling the 4.8 MB bundle is the floor of any page that uses it).
 Writes `benchmarks/results/dashboard.json`.
 
-Run: `.venv/bin/python benchmarks/dashboard.py [--trials 100000] [--loads 5]`
+Run: `.venv/bin/python benchmarks/dashboard.py [--trials 100000] [--loads 5] [--table-actions 60]`
 """
 
 from __future__ import annotations
@@ -24,6 +31,9 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import json
+import math
+import os
+import random
 import statistics
 import sys
 from pathlib import Path
@@ -51,7 +61,7 @@ def _bench_api() -> Any:
     assert spec and spec.loader
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    mod.DB_NAME = "hushtune_bench_dashboard"
+    mod.DB_NAME = os.environ.get("HUSHTUNE_BENCH_DB", "hushtune_bench_dashboard")
     return mod
 
 
@@ -76,6 +86,49 @@ def load_once(browser: Any, base: str, key: str, study_id: int) -> tuple[float, 
         if errors:
             raise RuntimeError(f"page errors: {errors}")
         return first, ready, points, again
+    finally:
+        context.close()
+
+
+# One table action, timed in the page: from the click to the table body's new rows.
+TABLE_ACTION = """async ([kind, arg]) => {
+  const body = document.querySelector('#trials-table tbody');
+  const t0 = performance.now();
+  await new Promise((done) => {
+    const mo = new MutationObserver(() => { mo.disconnect(); done(); });
+    mo.observe(body, { childList: true });
+    const next = document.querySelector('#tt-next'), go = document.querySelector('#tt-goto');
+    if (kind === 'sort') document.querySelector(`#trials-table th[data-sort='${arg}']`).click();
+    else if (kind === 'next' && !next.disabled) next.click();
+    else { go.value = String(arg || 1); go.dispatchEvent(new Event('change')); }
+  });
+  return performance.now() - t0; }"""
+SORTABLE = ("number", "status", "cost", "mission_time", "final_distance", "attitude_oscillation",
+            "thrust_oscillation", "completion", "overshoot", "power", "noise", "no_movement",
+            "elapsed_s", "abort_reason")  # fmt: skip
+
+
+def table_latencies(browser: Any, base: str, key: str, study_id: int, n_trials: int, n: int) -> list[float]:
+    """ms from a click in the trial table to its new rows, for `n` clicks (sorts, next, deep pages)."""
+    context = browser.new_context(viewport={"width": 1280, "height": 900})
+    try:
+        page = context.new_page()
+        page.add_init_script(f"sessionStorage.setItem('hushtune.key', {json.dumps(key)})")
+        page.goto(f"{base}/dashboard#/studies/{study_id}/convergence")
+        rows = "document.querySelectorAll('#trials-table tbody tr').length === 50"
+        page.wait_for_function(rows, timeout=60_000)
+        rng = random.Random(3)
+        pages = math.ceil(n_trials / 50)
+        times = []
+        for k in range(n):
+            if k % 3 == 0:
+                action = ["sort", SORTABLE[(k // 3) % len(SORTABLE)]]
+            elif k % 3 == 1:
+                action = ["goto", rng.randrange(1, pages + 1)]
+            else:
+                action = ["next", None]
+            times.append(float(page.evaluate(TABLE_ACTION, action)))
+        return times
     finally:
         context.close()
 
@@ -107,6 +160,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=100_000)
     ap.add_argument("--loads", type=int, default=5, help="warm loads after the first (cold) one")
+    ap.add_argument("--table-actions", type=int, default=60, help="timed clicks in the trial table")
     args = ap.parse_args()
 
     from playwright.sync_api import sync_playwright
@@ -130,6 +184,7 @@ def main() -> int:
                 cold = load_once(browser, base, key, study_id)
                 warm = [load_once(browser, base, key, study_id) for _ in range(args.loads)]
                 floor = [plotly_floor(browser, base) for _ in range(3)]
+                table = table_latencies(browser, base, key, study_id, args.trials, args.table_actions)
             finally:
                 browser.close()
     finally:
@@ -143,19 +198,24 @@ def main() -> int:
         "max_time_to_first_chart_ms": round(max(w[0] for w in warm), 1),
         "reload_time_to_first_chart_ms": round(statistics.median(w[3] for w in warm), 1),
         "plotly_only_first_chart_ms": round(statistics.median(floor), 1),
+        "first_chart_ms": round(statistics.median(w[0] for w in warm), 1),
+        "trial_table_p95_ms": round(sorted(table)[max(0, math.ceil(0.95 * len(table)) - 1)], 1),
+        "trial_table_median_ms": round(statistics.median(table), 1),
+        "table_actions": len(table),
         "loads": args.loads,
         "trials_stored": args.trials,
         "trial_points_drawn": cold[2],
         "database": "postgresql",
         "browser": "Debian chromium (headless, Playwright)",
-        "target": "time_to_first_chart_ms < 1000",
+        "target": "time_to_first_chart_ms < 1000; trial_table_p95_ms <= 50",
     }
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(results, indent=2) + "\n")
     width = max(len(k) for k in results)
     for k, v in results.items():
         print(f"{k:<{width}}  {v}")
-    return 0 if results["time_to_first_chart_ms"] < 1000 and cold[0] < 1000 else 1
+    ok = results["time_to_first_chart_ms"] < 1000 and cold[0] < 1000 and results["trial_table_p95_ms"] <= 50
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":

@@ -7,14 +7,23 @@ export const state = {
   stream: null, drawn: { convergence: 0, best: 0, compare: 0 },
 };
 export const PLOT_CONFIG = { responsive: true, displaylogo: false };
-// plotly.js (4.8 MB) is a deferred script placed after this one, so the first API requests go out
-// while the browser is still compiling it; drawing waits for it (deferred scripts have all run
-// when DOMContentLoaded fires).
-export const plotlyReady = new Promise((resolve) => {
-  if (window.Plotly) resolve();
-  else window.addEventListener("DOMContentLoaded", () => resolve());
-});
-export async function react(id, data, lay, config) { await plotlyReady; return Plotly.react(id, data, lay, config); }
+// plotly.js (4.8 MB, seconds to compile on a slow machine) is loaded on first use, not with the
+// page: the study page draws its own charts without it (chart.js), and a view that needs plotly
+// waits for it here. `plotlyReady` starts the load when awaited.
+let plotlyLoad = null;
+export function loadPlotly() {
+  plotlyLoad = plotlyLoad || new Promise((resolve, reject) => {
+    if (window.Plotly) { resolve(); return; }
+    const s = document.createElement("script");
+    s.src = "/dashboard/static/plotly.min.js";
+    s.onload = () => resolve();
+    s.onerror = () => { plotlyLoad = null; reject(new Error("could not load plotly.js from the server")); };
+    document.head.append(s);
+  });
+  return plotlyLoad;
+}
+export const plotlyReady = { then: (ok, fail) => loadPlotly().then(ok, fail) };
+export async function react(id, data, lay, config) { await loadPlotly(); return Plotly.react(id, data, lay, config); }
 export function purge(id) { if (window.Plotly) Plotly.purge(id); }
 
 export function $(sel) { return document.querySelector(sel); }

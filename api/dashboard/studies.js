@@ -1,8 +1,14 @@
-// hushtune dashboard: the Studies view (list, one study's convergence, decomposition, gains, live events).
+// hushtune dashboard: the Studies view (list, one study's convergence, decomposition, gains, trial
+// table, parallel coordinates and importances, live events). The study page's own charts are drawn
+// by chart.js (no wait for plotly.js); only the parallel coordinates load plotly, when scrolled to.
 import {
-  $, API, COUNT_TERM, PLOT_CONFIG, api, costAxis, download, duration, fmt, fmtCount, layout, purge, react,
+  $, API, COUNT_TERM, api, costAxis, download, duration, fmt, fmtCount,
   registerView, row, setRoute, showAuth, showError, state, text, xTitleOf,
 } from "./core.js";
+import { barChart, xyChart } from "./chart.js";
+import { LOOPS, gainUnit } from "./gains.js";
+import { initInsights, showInsights } from "./insights.js";
+import { initTrialTable, load as loadTrialTable, resetTrialTable } from "./trials.js";
 
 // Which study transitions make sense from which status (the API answers 409 to the others).
 const ACTIONS = {
@@ -72,14 +78,16 @@ function showStudyHeader(s) {
 }
 
 export async function openStudy(id, route = true) {
+  const other = state.study !== id;
   state.study = id; state.studyStatus = null;
   if (route) setRoute(studyRoute());
   $("#study-detail").hidden = false;
-  // The header and both charts load in parallel (the first chart should not wait for the header).
+  // The header, both charts and the table load in parallel (the first chart waits for nothing else).
   await Promise.all([
     api(`/studies/${id}`).then(showStudyHeader).catch((err) => showError(err.message)),
-    drawConvergence(), drawBest(),
+    drawConvergence(), drawBest(), other ? resetTrialTable() : loadTrialTable(),
   ]);
+  showInsights(true);
   followEvents(id);
 }
 
@@ -95,39 +103,49 @@ async function drawConvergence() {
       api(`/studies/${id}/best`).catch(() => null),
     ]);
     if (ticket !== state.drawn.convergence || id !== state.study) return;
-    const traces = [];
-    const tx = x === "evaluations" ? tc.number.map((n) => n + 1) : tc.elapsed_s.map((e) => e ?? 0);
+    const xs = x === "evaluations" ? tc.number.map((n) => n + 1) : tc.elapsed_s.map((e) => e ?? 0);
+    const unit = x === "evaluations" ? "evaluation" : "active s";
+    // Aborted flights (a penalty cost) get a marker of their own; the rest are grey dots.
+    const reasons = tc.abort_reason || [];
+    const flown = { x: [], y: [], n: [] }, aborted = { x: [], y: [], n: [], why: [] };
+    tc.cost.forEach((cost, i) => {
+      const to = reasons[i] ? aborted : flown;
+      to.x.push(xs[i]); to.y.push(cost); to.n.push(tc.number[i]);
+      if (reasons[i]) to.why.push(reasons[i]);
+    });
     const note = tc.downsampled ? ` (${tc.cost.length} of ${tc.count}: cheapest and costliest of each run)` : "";
-    traces.push({
-      x: tx, y: tc.cost, mode: "markers", name: `each trial${note}`, type: "scatter",
-      marker: { size: 4, color: "rgba(120,130,150,0.45)" }, customdata: tc.number,
-      hovertemplate: "trial %{customdata}: %{y:.2f}<extra></extra>",
-    });
-    traces.push({
-      x: c.points.map((p) => p.x), y: c.points.map((p) => p.best_cost),
-      mode: "lines+markers", line: { shape: "hv", width: 2.5, color: "#1f5fbf" }, marker: { size: 6 }, name: "best so far",
-      customdata: c.points.map((p) => p.trial_number), hovertemplate: "%{x}: %{y:.2f} (trial %{customdata})<extra></extra>",
-    });
+    const traces = [];
+    if (flown.x.length) {
+      traces.push({ name: `each trial${note}`, mode: "markers", x: flown.x, y: flown.y, customdata: flown.n,
+        color: "rgba(120,130,150,0.45)", size: 4, hover: (i) => `trial ${flown.n[i]} · ${unit} ${fmt(flown.x[i], 1)} · cost ${fmt(flown.y[i])}` });
+    }
+    if (aborted.x.length) {
+      traces.push({ name: "aborted flight (penalty cost)", mode: "markers", symbol: "x", size: 7, x: aborted.x, y: aborted.y, customdata: aborted.n,
+        color: "#d62728", hover: (i) => `trial ${aborted.n[i]} · aborted: ${aborted.why[i]} · cost ${fmt(aborted.y[i])}` });
+    }
+    const steps = c.points;
+    traces.push({ name: "best so far", mode: "steps", x: steps.map((p) => p.x), y: steps.map((p) => p.best_cost),
+      customdata: steps.map((p) => p.trial_number), color: "#1f5fbf", extendTo: Math.max(0, ...xs.slice(-1)),
+      hover: (i) => `best so far at ${unit} ${fmt(steps[i].x, 1)}: ${fmt(steps[i].best_cost)} (trial ${steps[i].trial_number})` });
     const baseCost = best && best.baseline_status === "evaluated" ? best.baseline_cost : null;
     if (baseCost !== null) {
-      traces.push({ x: [0], y: [baseCost], mode: "markers", name: `baseline (${best.baseline === "warm_start" ? "warm start" : best.baseline})`,
-        marker: { size: 11, symbol: "diamond", color: "#ff5a36" }, hovertemplate: "baseline: %{y:.2f}<extra></extra>" });
+      traces.push({ name: `baseline (${best.baseline === "warm_start" ? "warm start" : best.baseline})`, mode: "markers", symbol: "diamond",
+        size: 11, x: [0], y: [baseCost], color: "#ff5a36", hover: () => `baseline: ${fmt(baseCost)}` });
     }
-    const ys = [...tc.cost, ...traces[1].y, ...(baseCost !== null ? [baseCost] : [])];
-    const xmax = Math.max(0, ...traces[1].x, ...tx.slice(-1));
-    const title = c.points.length
+    const ys = [...tc.cost, ...steps.map((p) => p.best_cost), ...(baseCost !== null ? [baseCost] : [])];
+    const xmax = Math.max(0, ...steps.map((p) => p.x), ...xs.slice(-1));
+    const title = steps.length
       ? `Convergence · ${c.evaluations_done} evaluations, ${c.improvements} improvement${c.improvements === 1 ? "" : "s"}`
       : "Convergence · no finished trial yet";
-    const el = await react("plot-convergence", traces, layout(title, xTitleOf(x), "cost (lower is better)", {
-      yaxis: costAxis(ys), xaxis: { title: { text: xTitleOf(x) }, range: [0, xmax * 1.02 || 1], automargin: true },
-    }), PLOT_CONFIG);
-    if (el && el.on && !el.dataset.clicks) {
-      el.dataset.clicks = "1";
-      el.on("plotly_click", (d) => {
-        const pt = d.points && d.points[0];
-        if (pt && typeof pt.customdata === "number") showTrialGains(pt.customdata);
-      });
-    }
+    const axis = costAxis(ys, "cost (dimensionless, lower is better)");
+    if (!axis.range) axis.range = [0, 1];
+    axis.type = axis.type || "linear";
+    axis.title = "cost (dimensionless, lower is better)";
+    xyChart($("#plot-convergence"), {
+      title, xTitle: xTitleOf(x), xRange: [0, xmax * 1.02 || 1], yAxis: axis, traces,
+      onClick: (ti, i) => { const n = traces[ti].customdata && traces[ti].customdata[i]; if (typeof n === "number") showTrialGains(n); },
+    });
+    performance.mark("first-chart");
   } catch (err) { showError(err.message); }
 }
 $("#conv-x").addEventListener("change", () => { setRoute(studyRoute()); drawConvergence(); });
@@ -152,19 +170,16 @@ async function drawBest() {
     // The stored baseline (the study's warm start flown once); null until the scheduler evaluated it.
     const evaluated = b.baseline_status === "evaluated";
     const base = b.baseline === "warm_start" ? "warm start" : b.baseline;
-    const traces = [];
-    if (evaluated) {
-      traces.push({ type: "bar", orientation: "h", name: `baseline (${base})`, y: terms.map((t) => t.term), x: terms.map((t) => t.baseline),
-        marker: { color: "#9aa5b8" }, hovertemplate: "%{y}: %{x:.2f}<extra>baseline</extra>" });
-    }
+    const series = [];
+    if (evaluated) series.push({ name: `baseline (${base})`, values: terms.map((t) => t.baseline), color: "#9aa5b8" });
     // Horizontal bars keep the term names readable; the first term stays on top.
-    traces.push({ type: "bar", orientation: "h", name: `best (trial ${b.trial_number})`, y: terms.map((t) => t.term), x: terms.map((t) => t.best),
-      marker: { color: "#1f5fbf" }, hovertemplate: "%{y}: %{x:.2f}<extra>best</extra>" });
+    series.push({ name: `best (trial ${b.trial_number})`, values: terms.map((t) => t.best), color: "#1f5fbf" });
     const title = evaluated ? `Cost decomposition · best ${fmt(b.cost)} vs ${base} ${fmt(b.baseline_cost)}`
       : `Cost decomposition · best ${fmt(b.cost)} (${b.baseline_note})`;
-    react("plot-decomposition", traces, layout(title, "cost term (lower is better)", "", {
-      barmode: "group", yaxis: { autorange: "reversed", automargin: true },
-    }), PLOT_CONFIG);
+    barChart($("#plot-decomposition"), {
+      title, xTitle: "weighted term of Eq. 17 (dimensionless)", labels: terms.map((t) => t.term), series,
+      format: (v) => fmt(v),
+    });
     const section = (label) => { const th = text("th", label); th.colSpan = 4; return row([th], "section"); };
     body.append(section("cost terms (lower is better)"));
     for (const t of b.terms) {
@@ -179,7 +194,8 @@ async function drawBest() {
     $("#best-baseline").textContent = evaluated ? `baseline (${base})` : `baseline (${b.baseline_note})`;
   } catch (err) {
     if (ticket !== state.drawn.best) return;
-    purge("plot-decomposition");
+    const el = $("#plot-decomposition");
+    el.replaceChildren(); el.data = []; el._barSpec = null;
     body.replaceChildren();
     const td = text("td", err.status === 404 ? "no best trial yet" : err.message, "muted");
     td.colSpan = 4;
@@ -188,22 +204,6 @@ async function drawBest() {
 }
 
 // ---------------------------------------------------------------- gains of a trial
-// The 15 gains in vector order (hushtune.names.GAIN_NAMES), with the loop each belongs to and its
-// unit, from what the loop maps (sim/assets/gains_and_bounds.json "loops"): Kp is output per
-// error, Ki output per (error x s), Kd output per (error / s).
-const LOOPS = {
-  pos: ["position → horizontal velocity", "m", "m/s"], alt: ["altitude → vertical velocity", "m", "m/s"],
-  att: ["roll/pitch attitude → body moments", "rad", "N·m"], hsp: ["horizontal speed → roll/pitch", "m/s", "rad"],
-  vsp: ["vertical speed → thrust correction", "m/s", "N"],
-};
-function gainUnit(term, loop) {
-  const [, i, o] = LOOPS[loop];
-  const den = i.includes("/") ? `(${i})` : i;
-  if (i === "m" && o === "m/s") return { kp: "1/s", ki: "1/s²", kd: "1 (dimensionless)" }[term];
-  if (term === "kp") return `${o}/${den}`;
-  if (term === "ki") return `${o}/(${i}·s)`;
-  return `${o}·s/${den}`;
-}
 const gainsShown = { of: "", gains: null, file: "" };
 function showGains(gains, of, file) {
   gainsShown.gains = gains; gainsShown.of = of; gainsShown.file = file;
@@ -245,6 +245,8 @@ async function showTrialGains(number) {
   } catch (err) { showError(err.message); }
 }
 $("#gains-best").addEventListener("click", () => drawBest());
+initTrialTable(showTrialGains);
+initInsights();
 
 document.querySelectorAll("#study-detail [data-action]").forEach((b) => b.addEventListener("click", async () => {
   if (b.dataset.action === "cancel" && !confirm(`Cancel study ${state.study}? A cancelled study cannot be resumed.`)) return;
@@ -290,7 +292,7 @@ async function followEvents(id) {
           if (name === "progress" && Date.now() - lastRedraw > 5000) { lastRedraw = Date.now(); drawConvergence(); }
         }
         // A study that had already finished when opened sends "end" at once: nothing new to draw.
-        if (name === "best" || (name === "end" && !wasOver)) { drawConvergence(); drawBest(); }
+        if (name === "best" || (name === "end" && !wasOver)) { drawConvergence(); drawBest(); loadTrialTable(); showInsights(true); }
       }
     }
   } catch (err) { if (err.name !== "AbortError") $("#live").textContent = "live updates stopped (stream closed)"; }

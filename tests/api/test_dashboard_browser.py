@@ -171,9 +171,10 @@ def test_every_view_draws_its_data_in_chromium(  # type: ignore[no-untyped-def]
         _check_gains(page, best["gains"], tmp_path)
         shots.take("study")
 
-        # A clicked trial shows its own gains (the click event plotly emits for trial 7's dot).
+        # A clicked trial shows its own gains (what a click on trial 7's dot runs, chart.js `pick`).
         page.evaluate(
-            "document.getElementById('plot-convergence').emit('plotly_click', {points: [{customdata: 7}]})"
+            "(() => { const el = document.getElementById('plot-convergence');"
+            " el.pick(0, el.data[0].customdata.indexOf(7)); })()"
         )
         page.wait_for_function("document.querySelector('#gains-of').textContent.startsWith('trial 7')")
         url = f"{base}/api/v1/studies/{done}/trials?offset=7&limit=1&fields=number,gains"
@@ -225,7 +226,7 @@ def test_every_view_draws_its_data_in_chromium(  # type: ignore[no-untyped-def]
         assert len(_data(page, "plot-attitude")) == 3
         # Every chart drawn shows its title (plotly.js 3 silently drops a title given as a bare string).
         titles = page.eval_on_selector_all(
-            ".js-plotly-plot",
+            ".js-plotly-plot, .svg-chart",  # plotly's charts and the study page's own (chart.js)
             "ps => ps.map((p) => [p.id, (p.querySelector('.gtitle') || {}).textContent || ''])",
         )
         assert len(titles) == 8 and all(t for _, t in titles), titles
