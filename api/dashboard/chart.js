@@ -63,15 +63,22 @@ export function xyChart(el, spec) {
   el._spec = spec;
   el._view = null;
   drawXY(el);
-  if (!el._resize) {
-    el._resize = true;
-    let w = el.clientWidth;
-    new ResizeObserver(() => { if (el.clientWidth && el.clientWidth !== w && el._spec) { w = el.clientWidth; drawXY(el); } }).observe(el);
-  }
+  redrawOnResize(el, drawXY);
+}
+
+// A chart takes the width it has: drawn again when its box changes width (a view shown, a rotation).
+function redrawOnResize(el, draw) {
+  if (el._resize) { el._resize.draw = draw; return; }
+  el._resize = { draw, width: el.clientWidth };
+  new ResizeObserver(() => {
+    if (el.clientWidth && el.clientWidth !== el._resize.width) { el._resize.width = el.clientWidth; el._resize.draw(el); }
+  }).observe(el);
 }
 
 function drawXY(el) {
-  const spec = el._spec, log = spec.yAxis.type === "log";
+  const spec = el._spec;
+  if (!spec) return;
+  const log = spec.yAxis.type === "log";
   const legend = spec.traces.filter((t) => t.legend !== false).map((t) => ({ name: t.name, color: t.color, symbol: t.mode === "steps" ? "line" : t.symbol }));
   const { svg, tip, width, height } = frame(el, spec.title, legend);
   const narrow = width < 500;
@@ -203,15 +210,12 @@ function drawXY(el) {
 export function barChart(el, spec) {
   el._barSpec = spec;
   drawBars(el);
-  if (!el._resizeBars) {
-    el._resizeBars = true;
-    let w = el.clientWidth;
-    new ResizeObserver(() => { if (el.clientWidth && el.clientWidth !== w && el._barSpec) { w = el.clientWidth; drawBars(el); } }).observe(el);
-  }
+  redrawOnResize(el, drawBars);
 }
 
 function drawBars(el) {
   const spec = el._barSpec;
+  if (!spec) return;
   const { svg, tip, width } = frame(el, spec.title, spec.series.length > 1 ? spec.series.map((s) => ({ name: s.name, color: s.color, symbol: "bar" })) : []);
   const n = spec.labels.length, k = spec.series.length;
   const narrow = width < 500, rowH = k > 1 ? 26 : 20;

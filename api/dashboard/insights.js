@@ -7,16 +7,20 @@ import { $, PLOT_CONFIG, api, fmt, react, showError, state } from "./core.js";
 import { barChart } from "./chart.js";
 import { GAIN_NAMES, gainLabel, LOOPS } from "./gains.js";
 
-const shown = { study: null, n: null, ticket: 0, visible: false };
+const shown = { study: null, ready: null, ticket: 0, visible: false };
 
-async function drawParcoords(id) {
+const MIN_TRIALS = 32;  // the importances' 16 quantile bins need twice as many complete trials
+
+// Returns the number of complete trials.
+async function drawParcoords(id, onCount = null) {
   const n = Number($("#pc-n").value), ticket = ++shown.ticket;
   $("#pc-msg").textContent = "loading…";
   try {
     const page = await api(`/studies/${id}/trials?status=complete&sort=cost&limit=${n}&fields=number,cost,gains`);
-    if (ticket !== shown.ticket || id !== state.study) return;
+    if (ticket !== shown.ticket || id !== state.study) return page.count;
     const rows = page.data.filter((t) => t.gains && typeof t.cost === "number");
-    if (!rows.length) { $("#pc-msg").textContent = "no complete trial yet"; return; }
+    if (!rows.length) { $("#pc-msg").textContent = "no complete trial yet"; return 0; }
+    if (onCount) onCount(page.count);  // before plotly.js is loaded and compiled for the chart
     const logc = rows.map((t) => Math.log10(Math.max(t.cost, 1e-12)));
     const dims = GAIN_NAMES.map((g) => {
       const values = rows.map((t) => t.gains[g]);
@@ -38,9 +42,11 @@ async function drawParcoords(id) {
       paper_bgcolor: "#fff", height: 520,
     }, Object.assign({}, PLOT_CONFIG, { responsive: true }));
     if (ticket === shown.ticket) $("#pc-msg").textContent = `drag along an axis to keep only those trials · units in brackets`;
+    return page.count;
   } catch (err) {
     $("#pc-msg").textContent = "";
     showError(err.message);
+    return 0;
   }
 }
 
@@ -69,14 +75,22 @@ async function drawImportances(id) {
 
 function maybeDraw() {
   const id = state.study;
-  if (!shown.visible || !id || shown.study === id) return;
+  if (!shown.visible || !id || shown.ready !== id || shown.study === id) return;
+  // The observer's last word may predate the charts and the table that pushed the section down.
+  if ($("#insights").getBoundingClientRect().top > window.innerHeight + 200) return;
   shown.study = id;
-  drawImportances(id);
-  drawParcoords(id);
+  const importances = (complete) => {
+    if (complete >= MIN_TRIALS) drawImportances(id);
+    else $("#imp-msg").textContent = `gain importances need at least ${MIN_TRIALS} complete trials (this study has ${complete})`;
+  };
+  drawParcoords(id, importances).then((complete) => { if (!complete) importances(0); });
 }
 
-// Called when a study opens (or has new trials to show): draws once the section is in view.
+// Called once a study's own charts are drawn (or it has new trials to show): draws once the
+// section is in view, never before (it would compete with the first chart for the server and,
+// through plotly.js, for the page's one thread).
 export function showInsights(refresh = false) {
+  shown.ready = state.study;
   if (refresh) shown.study = null;
   maybeDraw();
 }

@@ -22,5 +22,6 @@ $("#forget").addEventListener("click", () => {
   refreshStudies();
 });
 
+performance.mark("modules-run");  // benchmarks/dashboard.py: when the page's code starts
 refreshStudies();
 applyRoute();

@@ -82,25 +82,30 @@ export async function openStudy(id, route = true) {
   state.study = id; state.studyStatus = null;
   if (route) setRoute(studyRoute());
   $("#study-detail").hidden = false;
-  // The header, both charts and the table load in parallel (the first chart waits for nothing else).
+  // The header and both charts load in parallel, both charts from one /best answer; the trial
+  // table then (its page would only compete with the first chart for the server).
+  const best = api(`/studies/${id}/best`);
+  best.catch(() => {});  // each chart handles a failure its own way
   await Promise.all([
     api(`/studies/${id}`).then(showStudyHeader).catch((err) => showError(err.message)),
-    drawConvergence(), drawBest(), other ? resetTrialTable() : loadTrialTable(),
+    drawConvergence(best), drawBest(best),
   ]);
-  showInsights(true);
+  if (state.study !== id) return;
+  await (other ? resetTrialTable() : loadTrialTable());
+  showInsights(true);  // the insights below draw once the study's own charts are up (and in view)
   followEvents(id);
 }
 
 // The best-so-far curve (server-downsampled) over every complete trial's cost (server-downsampled
 // past a few thousand trials), in either x; both start at 0 with the study's baseline (its warm
 // start flown once), so the two views tell the same story from the same point.
-async function drawConvergence() {
+async function drawConvergence(bestAnswer) {
   const id = state.study, x = $("#conv-x").value, ticket = ++state.drawn.convergence;
   try {
     const [c, tc, best] = await Promise.all([
       api(`/studies/${id}/convergence?x=${x}&points=400`),
       api(`/studies/${id}/trial-costs?points=4000`),
-      api(`/studies/${id}/best`).catch(() => null),
+      (bestAnswer || api(`/studies/${id}/best`)).catch(() => null),
     ]);
     if (ticket !== state.drawn.convergence || id !== state.study) return;
     const xs = x === "evaluations" ? tc.number.map((n) => n + 1) : tc.elapsed_s.map((e) => e ?? 0);
@@ -158,10 +163,11 @@ function changeCell(t, colour) {
   return text("td", ch, cls);
 }
 
-async function drawBest() {
+async function drawBest(bestAnswer) {
   const body = $("#best-table tbody"), id = state.study, ticket = ++state.drawn.best;
   try {
-    const b = await api(`/studies/${id}/best`);
+    const b = await (bestAnswer || api(`/studies/${id}/best`));
+    state.bestShown = b.trial_number;
     if (ticket !== state.drawn.best || id !== state.study) return;
     body.replaceChildren();
     showGains(b.gains, `the best trial (${b.trial_number}, cost ${fmt(b.cost)})`, `study-${id}-best-gains.json`);
@@ -292,7 +298,8 @@ async function followEvents(id) {
           if (name === "progress" && Date.now() - lastRedraw > 5000) { lastRedraw = Date.now(); drawConvergence(); }
         }
         // A study that had already finished when opened sends "end" at once: nothing new to draw.
-        if (name === "best" || (name === "end" && !wasOver)) { drawConvergence(); drawBest(); loadTrialTable(); showInsights(true); }
+        // The stream opens with the current best, already drawn: only a new best redraws.
+        if ((name === "best" && ev.trial_number !== state.bestShown) || (name === "end" && !wasOver)) { drawConvergence(); drawBest(); loadTrialTable(); showInsights(true); }
       }
     }
   } catch (err) { if (err.name !== "AbortError") $("#live").textContent = "live updates stopped (stream closed)"; }

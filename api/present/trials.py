@@ -43,21 +43,22 @@ def parse_fields(text: str | None) -> tuple[str, ...]:
     return fields or DEFAULT_FIELDS
 
 
+def field_value(row: Any, field: str) -> Any:
+    """One field of a listing row (``TRIAL_ROW_FIELDS``) read from the selected columns."""
+    if field == "terms":
+        return terms_of(row)
+    if field == "indicators":
+        return indicators_of(row)
+    if field == "gains":
+        return to_named(row.gains)
+    if field == "evaluation_s":
+        return row.eval_wall_time_s
+    return getattr(row, field)
+
+
 def trial_row(row: Any, fields: tuple[str, ...]) -> TrialRow:
     """A listing row with exactly `fields` set (the others stay unset, so they are left out)."""
-    item: dict[str, Any] = {}
-    for f in fields:
-        if f == "terms":
-            item[f] = terms_of(row)
-        elif f == "indicators":
-            item[f] = indicators_of(row)
-        elif f == "gains":
-            item[f] = to_named(row.gains)
-        elif f == "evaluation_s":
-            item[f] = row.eval_wall_time_s
-        else:
-            item[f] = getattr(row, f)
-    return TrialRow(**item)
+    return TrialRow(**{f: field_value(row, f) for f in fields})
 
 
 def trial_public(trial: Any) -> TrialPublic:
@@ -89,23 +90,7 @@ def trial_public(trial: Any) -> TrialPublic:
 
 
 # --- exports ------------------------------------------------------------------------------------
-EXPORT_FIELDS = (
-    "number",
-    "generation",
-    "status",
-    "seed",
-    "cost",
-    "terms",
-    "abort_reason",
-    "error",
-    "attempts",
-    "worker",
-    "completed_at",
-    "elapsed_s",
-    "evaluation_s",
-    "indicators",
-    "gains",
-)
+EXPORT_FIELDS = (*(f for f in TRIAL_ROW_FIELDS if f not in ("id", "gains")), "gains")
 """The fields of an exported trial, in column order (the JSON export's keys)."""
 _NESTED = {"terms": TERM_NAMES, "indicators": METRIC_NAMES, "gains": GAIN_NAMES}
 EXPORT_COLUMNS: tuple[str, ...] = tuple(c for f in EXPORT_FIELDS for c in _NESTED.get(f, (f,)))
@@ -115,21 +100,10 @@ _CHUNK = 1000  # rows per chunk sent
 
 
 def export_record(row: Any) -> dict[str, Any]:
-    """One trial as the JSON export holds it: every field, nested objects by name."""
-    out: dict[str, Any] = {}
-    for f in EXPORT_FIELDS:
-        if f == "terms":
-            out[f] = terms_of(row)
-        elif f == "indicators":
-            out[f] = indicators_of(row)
-        elif f == "gains":
-            out[f] = to_named(row.gains)
-        elif f == "evaluation_s":
-            out[f] = row.eval_wall_time_s
-        elif f == "completed_at":
-            out[f] = row.completed_at.isoformat() if row.completed_at is not None else None
-        else:
-            out[f] = getattr(row, f)
+    """One trial as the JSON export holds it: every listing field but the id, nested objects by name."""
+    out = {f: field_value(row, f) for f in EXPORT_FIELDS}
+    if out["completed_at"] is not None:
+        out["completed_at"] = out["completed_at"].isoformat()
     return out
 
 

@@ -6,7 +6,9 @@ index range scan on ``(study_id, column, number)`` (the number breaks ties, so p
 and the page query reads only the index (``services.store.queries.list_trials``), so a page of a
 study of 100,000 trials costs the same at offset 0 and at offset 99,900. The former
 ``(study_id, status)`` and ``(study_id, cost)`` indexes are rebuilt with the number appended
-(same names; every query they served is still served).
+(same names; every query they served is still served). On PostgreSQL each index also carries
+(``INCLUDE``) the columns the table filters on (status, abort reason, cost), so a filtered page or
+count is an index-only scan too.
 
 Revision ID: 0004_trial_sort_indexes
 Revises: 0003_flights
@@ -36,6 +38,7 @@ _TERMS = (
     "noise",
     "no_movement",
 )
+_FILTERED = ("status", "abort_reason", "cost")
 _REBUILT = ("status", "cost")
 _NEW = (*_TERMS, "elapsed_s", "abort_reason")
 
@@ -44,7 +47,10 @@ def upgrade() -> None:
     for col in _REBUILT:
         op.drop_index(f"ix_trials_study_id_{col}", table_name="trials")
     for col in (*_REBUILT, *_NEW):
-        op.create_index(f"ix_trials_study_id_{col}", "trials", ["study_id", col, "number"])
+        include = [f for f in _FILTERED if f != col]
+        op.create_index(
+            f"ix_trials_study_id_{col}", "trials", ["study_id", col, "number"], postgresql_include=include
+        )
 
 
 def downgrade() -> None:

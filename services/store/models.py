@@ -54,6 +54,8 @@ RUNNABLE_STATUSES = RUNNABLE_STUDY_STATUSES
 TRIAL_STATUSES: tuple[str, ...] = tuple(TrialStatus)
 TRIAL_SORT_COLUMNS: tuple[str, ...] = ("status", "cost", *TERM_NAMES, "elapsed_s", "abort_reason")
 """The trial columns a trial table sorts by besides ``number``, each with its own index."""
+TRIAL_FILTER_COLUMNS: tuple[str, ...] = ("status", "abort_reason", "cost")
+"""The trial columns a trial table filters on (``services.store.queries.TrialFilter``)."""
 
 # Stable constraint names so Alembic (and SQLite batch mode) can refer to them.
 NAMING_CONVENTION = {
@@ -272,8 +274,18 @@ class Trial(_EvaluationColumns, Base):
         # The scheduler's "asked but not told" query: the current generation only.
         Index("ix_trials_study_id_generation", "study_id", "generation"),
         # One index per sortable column of the trial table, ending in the number (the tie-break):
-        # a sorted page is an index range scan however deep it is (migration 0004).
-        *(Index(f"ix_trials_study_id_{c}", "study_id", c, "number") for c in TRIAL_SORT_COLUMNS),
+        # a sorted page is an index range scan however deep it is; on PostgreSQL each also carries
+        # the filtered columns, so a filtered page or count never visits the table (migration 0004).
+        *(
+            Index(
+                f"ix_trials_study_id_{c}",
+                "study_id",
+                c,
+                "number",
+                postgresql_include=[f for f in TRIAL_FILTER_COLUMNS if f != c],
+            )
+            for c in TRIAL_SORT_COLUMNS
+        ),
     )
 
 

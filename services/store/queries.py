@@ -11,14 +11,15 @@ campaign, owner and creation time; controllers and missions by their unique name
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
-from sqlalchemy import ColumnElement, func, literal_column, select, text
+from sqlalchemy import ColumnElement, func, literal_column, or_, select, text
 from sqlalchemy.orm import Session
 
 from hushtune.limits import INT32_MAX as MAX_ROW_ID
 from hushtune.names import (
+    ABORT_NAMES,
     EvaluationStatus,
     StudyStatus,
     TrialStatus,
@@ -266,7 +267,8 @@ class TrialFilter:
             trials without one.
         cost_min: cost >= this (trials without a cost never match a cost bound).
         cost_max: cost <= this.
-        reason: case-insensitive substring of the abort reason or of a failed trial's error.
+        reason: case-insensitive text in the abort reason (one of ``hushtune.names.ABORT_NAMES``)
+            or in a failed trial's error.
     """
 
     status: str | None = None
@@ -287,14 +289,12 @@ class TrialFilter:
         if self.cost_max is not None:
             out.append(Trial.cost <= self.cost_max)
         if self.reason:
+            # Abort reasons are the kernel's fixed names, so the text picks names (an IN on the
+            # abort_reason index, not a scan); errors are free text, searched among failed trials.
             needle = self.reason.lower()
-            out.append(
-                (
-                    Trial.abort_reason.is_not(None)
-                    & func.lower(Trial.abort_reason).contains(needle, autoescape=True)
-                )
-                | (Trial.error.is_not(None) & func.lower(Trial.error).contains(needle, autoescape=True))
-            )
+            names = [n for n in ABORT_NAMES if n is not None and needle in n.lower()]
+            error = status_in(TrialStatus.FAILED) & func.lower(Trial.error).contains(needle, autoescape=True)
+            out.append(or_(Trial.abort_reason.in_(names), error) if names else error)
         return out
 
     @property
@@ -311,6 +311,13 @@ def count_matching(session: Session, study_id: int, filters: TrialFilter) -> int
     """
     if filters.only_status:
         return count_trials(session, study_id, filters.status)
+    if filters.aborted is False:
+        # Not aborted = all minus aborted: two counts the indexes answer, where the direct count
+        # would read every row (nearly all trials have no abort reason).
+        everything = count_matching(session, study_id, replace(filters, aborted=None))
+        if everything is None:
+            return None
+        return everything - int(count_matching(session, study_id, replace(filters, aborted=True)) or 0)
     if session.scalar(select(Study.id).where(Study.id == study_id)) is None:
         return None
     where = [Trial.study_id == study_id, *filters.conditions()]

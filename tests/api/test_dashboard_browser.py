@@ -229,7 +229,8 @@ def test_every_view_draws_its_data_in_chromium(  # type: ignore[no-untyped-def]
             ".js-plotly-plot, .svg-chart",  # plotly's charts and the study page's own (chart.js)
             "ps => ps.map((p) => [p.id, (p.querySelector('.gtitle') || {}).textContent || ''])",
         )
-        assert len(titles) == 8 and all(t for _, t in titles), titles
+        # 8, plus the study page's importances and parallel coordinates when they were scrolled to.
+        assert len(titles) >= 8 and all(t for _, t in titles), titles
         assert "cost" in page.text_content("#rp-status")
         shots.take("replay")
 

@@ -17,7 +17,7 @@ from services.store import Store, queries
 from services.store.models import TRIAL_SORT_COLUMNS, Study, Trial
 from services.store.queries import TRIAL_SORT_KEYS, TrialFilter
 
-REASONS = ("attitude_divergence", "no_movement", "Altitude_Divergence")
+REASONS = ("attitude_divergence", "no_movement", "altitude_divergence")  # kernel names (ABORT_NAMES)
 
 
 def _trials(n: int) -> list[dict[str, Any]]:
@@ -35,7 +35,7 @@ def _trials(n: int) -> list[dict[str, Any]]:
                 "status": status,
                 "cost": cost,
                 "abort_reason": reason,
-                "error": "worker lost: Attitude" if status == "failed" and i % 2 else None,
+                "error": "worker lost: Attitude" if status in ("failed", "running") and i % 2 else None,
                 "elapsed_s": float(i // 3) if cost is not None else None,
                 **terms,
             }
@@ -96,13 +96,15 @@ def test_filters_and_their_counts(store: Store) -> None:
         ),
         (TrialFilter(cost_min=5, cost_max=9), lambda r: r["cost"] is not None and 5 <= r["cost"] <= 9),
         (TrialFilter(cost_max=3), lambda r: r["cost"] is not None and r["cost"] <= 3),
-        # Case-insensitive, in the abort reason or the error of a failed trial.
+        # Case-insensitive, in the abort reason or the error of a failed trial (a running one's is not final).
         (
             TrialFilter(reason="ATTITUDE"),
             lambda r: (
-                "attitude" in (r["abort_reason"] or "").lower() or "attitude" in (r["error"] or "").lower()
+                "attitude" in (r["abort_reason"] or "")
+                or (r["status"] == "failed" and "attitude" in (r["error"] or "").lower())
             ),
         ),
+        (TrialFilter(reason="lost"), lambda r: r["status"] == "failed" and r["error"] is not None),
         (
             TrialFilter(reason="altitude_div", cost_min=10),
             lambda r: "altitude_div" in (r["abort_reason"] or "").lower() and r["cost"] >= 10,
