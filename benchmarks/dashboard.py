@@ -79,7 +79,13 @@ def load_once(browser: Any, base: str, key: str, study_id: int) -> tuple[float, 
         page.goto(f"{base}/dashboard#/studies/{study_id}/convergence")
         first = float(page.wait_for_function(FIRST_CHART, polling="raf", timeout=60_000).json_value())
         ready = float(page.wait_for_function(INTERACTIVE, polling="raf", timeout=60_000).json_value())
-        points = int(page.evaluate("document.getElementById('plot-convergence').data[0].x.length"))
+        # Trials drawn: the grey dots and the aborted flights' crosses (not the best-so-far steps).
+        points = int(
+            page.evaluate(
+                "document.getElementById('plot-convergence').data"
+                ".filter((t) => /^(each trial|aborted)/.test(t.name)).reduce((n, t) => n + t.x.length, 0)"
+            )
+        )
         # A reload in the same tab: the browser's HTTP and compiled-code caches now hold plotly.js.
         page.reload()
         again = float(page.wait_for_function(FIRST_CHART, polling="raf", timeout=60_000).json_value())

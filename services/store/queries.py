@@ -289,13 +289,20 @@ class TrialFilter:
         if self.cost_max is not None:
             out.append(Trial.cost <= self.cost_max)
         if self.reason:
-            # Abort reasons are the kernel's fixed names, so the text picks names (an IN on the
-            # abort_reason index, not a scan); errors are free text, searched among failed trials.
-            needle = self.reason.lower()
-            names = [n for n in ABORT_NAMES if n is not None and needle in n.lower()]
-            error = status_in(TrialStatus.FAILED) & func.lower(Trial.error).contains(needle, autoescape=True)
-            out.append(or_(Trial.abort_reason.in_(names), error) if names else error)
+            named, error = self.reason_parts()
+            out.append(or_(named, error) if named is not None else error)
         return out
+
+    def reason_parts(self) -> tuple[ColumnElement[bool] | None, ColumnElement[bool]]:
+        """The ``reason`` condition as (abort reasons matching it, or None; failed trials' errors).
+
+        Abort reasons are the kernel's fixed names, so the text picks names (an IN on the
+        abort_reason index, not a scan); errors are free text, searched among failed trials.
+        """
+        needle = (self.reason or "").lower()
+        names = [n for n in ABORT_NAMES if n is not None and needle in n.lower()]
+        error = status_in(TrialStatus.FAILED) & func.lower(Trial.error).contains(needle, autoescape=True)
+        return (Trial.abort_reason.in_(names) if names else None), error
 
     @property
     def only_status(self) -> bool:
@@ -320,8 +327,22 @@ def count_matching(session: Session, study_id: int, filters: TrialFilter) -> int
         return everything - int(count_matching(session, study_id, replace(filters, aborted=True)) or 0)
     if session.scalar(select(Study.id).where(Study.id == study_id)) is None:
         return None
-    where = [Trial.study_id == study_id, *filters.conditions()]
-    return int(session.scalar(select(func.count()).select_from(Trial).where(*where)) or 0)
+
+    def count(*where: ColumnElement[bool]) -> int:
+        return int(
+            session.scalar(select(func.count()).select_from(Trial).where(Trial.study_id == study_id, *where))
+            or 0
+        )
+
+    if not filters.reason:
+        return count(*filters.conditions())
+    # Reason matches = named abort reasons + failed errors not among them: two counts on indexes
+    # (an OR of the two would read every row it matches to test the error text).
+    rest = replace(filters, reason=None).conditions()
+    named, error = filters.reason_parts()
+    if named is None:
+        return count(*rest, error)
+    return count(*rest, named) + count(*rest, error, ~named | Trial.abort_reason.is_(None))
 
 
 def _sort_parts(sort: str) -> tuple[Any, bool]:
