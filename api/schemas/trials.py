@@ -100,7 +100,9 @@ class TrialRow(PublicModel):
     completed_at: dt.datetime | None = None
     elapsed_s: float | None = Field(default=None, description="Active study seconds when the trial finished.")
     evaluation_s: float | None = Field(default=None, description="Wall time of the simulation itself [s].")
-    cached_from: int | None = Field(default=None, description="The trial whose stored result this one reused (evaluation cache), or null.")
+    cached_from: int | None = Field(
+        default=None, description="The trial whose stored result this one reused (evaluation cache), or null."
+    )
 
 
 class TrialsPublic(Page):
