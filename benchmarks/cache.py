@@ -12,10 +12,13 @@ Figures (medians over the repetitions; the top-level keys are the GA study):
 ``evaluations`` (trials, charged to the budget), ``simulations`` (trials actually simulated),
 ``duplicate_fraction`` (trials whose exact gains an earlier trial of the study had, counted from
 the stored gains, not from the cache), ``wall_s_cached`` / ``wall_s_uncached`` (active seconds of
-the study: the wall time the scheduler drove it) and ``wall_saved_fraction``.
+the study: the wall time the scheduler drove it), ``wall_saved_fraction``, and
+``sim_s_cached`` / ``sim_s_uncached`` (the simulator's own seconds summed over the trials, which
+load from other processes on the shared machine inflates less than the wall time).
 
-Run: ``.venv/bin/python benchmarks/cache.py`` (about 2-3 minutes on the shared 2-core machine;
-``BENCH_N``, ``BENCH_REPS`` override the 900 evaluations and 3 repetitions). Writes
+Run: ``.venv/bin/python benchmarks/cache.py`` (18 studies of 900 evaluations: about 6 minutes on
+an idle 2-core machine, 25 under load; ``BENCH_N``, ``BENCH_REPS`` override the 900 evaluations
+and 3 repetitions). Writes
 ``benchmarks/results/cache.json``.
 """
 
@@ -86,16 +89,19 @@ def _drive(store: Store, pool: LocalExecutor, workload: dict[str, Any], cached: 
             "dispatched": pool.items_submitted - sent,
             "duplicate_fraction": repeats / len(rows),
             "wall_s": float(study.active_seconds),
+            "sim_s": float(study.sim_seconds),
         }
 
 
 def _measure(store: Store, pool: LocalExecutor, workload: dict[str, Any]) -> dict[str, Any]:
     walls: dict[bool, list[float]] = {True: [], False: []}
+    sims: dict[bool, list[float]] = {True: [], False: []}
     last: dict[bool, dict[str, Any]] = {}
     for rep in range(REPS):
         for cached in ((True, False) if rep % 2 == 0 else (False, True)):
             last[cached] = _drive(store, pool, workload, cached)
             walls[cached].append(last[cached]["wall_s"])
+            sims[cached].append(last[cached]["sim_s"])
         if last[True]["trials"] != last[False]["trials"]:
             raise SystemExit(f"{workload}: the cache changed the trials (numbers, gains or costs)")
     on, off = last[True], last[False]
@@ -110,6 +116,8 @@ def _measure(store: Store, pool: LocalExecutor, workload: dict[str, Any]) -> dic
         "wall_s_cached": round(wall_on, 3),
         "wall_s_uncached": round(wall_off, 3),
         "wall_saved_fraction": round(1.0 - wall_on / wall_off, 4),
+        "sim_s_cached": round(statistics.median(sims[True]), 3),
+        "sim_s_uncached": round(statistics.median(sims[False]), 3),
         "wall_s_cached_runs": [round(w, 3) for w in walls[True]],
         "wall_s_uncached_runs": [round(w, 3) for w in walls[False]],
         "identical_trials": True,
@@ -132,7 +140,8 @@ def main() -> int:
         print(
             f"{name:>22}: {r['evaluations']} evaluations, {r['simulations']} simulated "
             f"({100 * r['duplicate_fraction']:.1f} % repeats); wall {r['wall_s_cached']:.1f} s cached vs "
-            f"{r['wall_s_uncached']:.1f} s uncached ({100 * r['wall_saved_fraction']:.1f} % saved)"
+            f"{r['wall_s_uncached']:.1f} s uncached ({100 * r['wall_saved_fraction']:.1f} % saved); "
+            f"simulator {r['sim_s_cached']:.1f} s vs {r['sim_s_uncached']:.1f} s"
         )
     path = ROOT / "benchmarks" / "results" / "cache.json"
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -62,6 +62,18 @@ def redis_url() -> str:
     return REDIS_TEST_URL
 
 
+@pytest.fixture(scope="module")
+def celery_fleet(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    """One real ``hushtune worker`` for the module, on the test Redis database; its broker URL."""
+    from services.studies.testing import celery_workers
+
+    if not redis_alive():
+        pytest.skip("Redis is not running on 127.0.0.1:6379")
+    subprocess.run(["redis-cli", "-n", REDIS_TEST_DB, "flushdb"], capture_output=True, check=True)
+    with celery_workers(REDIS_TEST_URL, 1, log_dir=tmp_path_factory.mktemp("fleet")):
+        yield REDIS_TEST_URL
+
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_makereport(item, call):  # type: ignore[no-untyped-def]
     """In CI, a server-backed test that skips because its server is down fails instead.

@@ -7,7 +7,8 @@ Example::
 
 One campaign of cases x algorithms is created through ``services.studies.campaigns`` (the path
 of ``POST /campaigns``: case 1 wide box without warm start, case 2 bounded box warm-started from
-the manual gains, case 3 the same with Dryden turbulence, common seeding). Its studies are driven
+the manual gains, case 3 the same with Dryden turbulence, common seeding; GWO on the paper's own
+``a`` schedule, ``services.studies.campaigns.PAPER_SETTINGS``). Its studies are driven
 to their end in this process by one ``Scheduler``, one after the other, on the local pool
 (embedded) or, with ``--executor celery``, on the configured Celery workers. Ctrl-C (exit 130)
 or SIGTERM (exit 0) pauses the study in flight (``services.cli._signals``); the same command on

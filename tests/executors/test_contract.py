@@ -9,7 +9,6 @@ executor are identical across executors, bit for bit (only ``wall_time_s`` diffe
 
 from __future__ import annotations
 
-import subprocess
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -21,8 +20,7 @@ import pytest
 from services.executors.base import Executor, Item, Outcome, taper_sizes
 from services.executors.inprocess import Broker, InProcessExecutor
 from services.executors.local import LocalExecutor
-from services.studies.testing import HOP, celery_workers, wait_for
-from tests.conftest import REDIS_TEST_DB, REDIS_TEST_URL, redis_alive
+from services.studies.testing import HOP, wait_for
 
 CHUNK, PARALLELISM = 2, 2
 
@@ -34,16 +32,6 @@ class Kind:
     name: str
     ex: Executor
     fresh: Callable[[], Executor]
-
-
-@pytest.fixture(scope="module")
-def celery_fleet(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    """One real ``hushtune worker`` for the module, on the test Redis database."""
-    if not redis_alive():
-        pytest.skip("Redis is not running on 127.0.0.1:6379")
-    subprocess.run(["redis-cli", "-n", REDIS_TEST_DB, "flushdb"], capture_output=True, check=True)
-    with celery_workers(REDIS_TEST_URL, 1, log_dir=tmp_path_factory.mktemp("fleet")):
-        yield REDIS_TEST_URL
 
 
 @pytest.fixture(params=["inprocess", "local", pytest.param("celery", marks=pytest.mark.integration)])

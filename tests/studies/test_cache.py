@@ -16,21 +16,22 @@ from typing import Any
 
 import numpy as np
 import pytest
-from sqlalchemy import select
 
 from services.executors.base import Executor
 from services.executors.local import LocalExecutor
 from services.store import Store
-from services.store.models import Study, Trial
+from services.store.models import Trial
 from services.store.testing import migrated_store
 from services.studies.records import RESULT_COLUMNS
 from services.studies.results import study_progress
 from services.studies.scheduler import Scheduler
-from services.studies.service import create_study, resume_study
-from services.studies.testing import celery_workers, short_spec
+from services.studies.service import resume_study
+from services.studies.testing import short_spec
 from sim.engine import evaluate
 from sim.params import Scenario
-from tests.conftest import REDIS_TEST_DB, REDIS_TEST_URL, redis_alive
+from tests.studies.helpers import create as _create
+from tests.studies.helpers import study as _study
+from tests.studies.helpers import trials as _trials
 
 N = 30
 CALM = {"enabled": False, "seeding": "common"}
@@ -46,23 +47,6 @@ def _spec(name: str, turbulence: dict[str, Any]) -> dict[str, Any]:
     return short_spec(name, "gwo", n=N, batch=6, settings=settings, turbulence=turbulence)
 
 
-def _create(store: Store, spec: dict[str, Any]) -> int:
-    with store.transaction(write=True) as s:
-        return create_study(s, spec).id
-
-
-def _trials(store: Store, study_id: int) -> list[Trial]:
-    with store.transaction() as s:
-        return list(s.scalars(select(Trial).where(Trial.study_id == study_id).order_by(Trial.number)))
-
-
-def _study(store: Store, study_id: int) -> Study:
-    with store.transaction() as s:
-        study = s.get(Study, study_id)
-        assert study is not None
-        return study
-
-
 def _first_of_each_gain_set(trials: list[Trial]) -> dict[int, Trial]:
     """Trial number -> the earliest trial with exactly its gains (itself when it is the first)."""
     first: dict[bytes, Trial] = {}
@@ -70,17 +54,6 @@ def _first_of_each_gain_set(trials: list[Trial]) -> dict[int, Trial]:
     for t in trials:
         out[t.number] = first.setdefault(np.asarray(t.gains, dtype=np.float64).tobytes(), t)
     return out
-
-
-@pytest.fixture(scope="module")
-def celery_fleet(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    if not redis_alive():
-        pytest.skip("Redis is not running on 127.0.0.1:6379")
-    import subprocess
-
-    subprocess.run(["redis-cli", "-n", REDIS_TEST_DB, "flushdb"], capture_output=True, check=True)
-    with celery_workers(REDIS_TEST_URL, 1, log_dir=tmp_path_factory.mktemp("fleet")):
-        yield REDIS_TEST_URL
 
 
 @pytest.fixture(params=["local", pytest.param("celery", marks=[pytest.mark.integration, pytest.mark.slow])])
@@ -182,3 +155,39 @@ def test_a_resumed_study_rebuilds_the_cache_and_hits_as_an_uninterrupted_one(
         assert _study(store, sid).n_cached == _study(store, ref).n_cached > 0
     finally:
         store.dispose()
+
+
+def test_simulations_are_reported_beside_evaluations_in_the_cli_and_rest(
+    sqlite_store: Store, sqlite_url: str, local_pool: LocalExecutor, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import json
+
+    from fastapi.testclient import TestClient
+
+    from api.app import create_app
+    from api.settings import ApiSettings
+    from services.cli import main
+    from services.keys import create_key
+
+    sid = _create(sqlite_store, _spec("shown", CALM))
+    assert Scheduler(sqlite_store, local_pool).drive(sid) == "completed"
+    hits = sum(t.cached_from is not None for t in _trials(sqlite_store, sid))
+    assert hits > 0
+    assert main(["studies", "show", str(sid), "--db", sqlite_url, "--json"]) == 0
+    shown = json.loads(capsys.readouterr().out)
+    assert (shown["evaluations"], shown["simulations"]) == (N, N - hits)
+    assert main(["studies", "show", str(sid), "--db", sqlite_url]) == 0
+    assert f"simulations: {N - hits}" in capsys.readouterr().out
+    reader, _ = create_key(sqlite_store, "reader", "read")
+    app = create_app(ApiSettings(database_url=sqlite_url), sqlite_store)
+    with TestClient(app) as client:
+        headers = {"Authorization": f"Bearer {reader}"}
+        progress = client.get(f"/api/v1/studies/{sid}", headers=headers).json()["progress"]
+        assert (progress["evaluations_done"], progress["simulations"]) == (N, N - hits)
+        query = "fields=number,cached_from&limit=100"
+        rows = client.get(f"/api/v1/studies/{sid}/trials?{query}", headers=headers).json()["data"]
+        assert sum(r["cached_from"] is not None for r in rows) == hits
+        one = next(t for t in _trials(sqlite_store, sid) if t.cached_from is not None)
+        full = client.get(f"/api/v1/trials/{one.id}", headers=headers)
+        assert full.status_code == 200, full.text
+        assert full.json()["cached_from"] == one.cached_from

@@ -186,29 +186,24 @@ def test_bad_arguments_are_one_line_and_exit_2(tmp_path: Path, args: list[str], 
 
 @pytest.mark.slow
 @pytest.mark.integration
-def test_reproduce_on_celery_workers_gives_the_embedded_tables_bit_for_bit(tmp_path: Path) -> None:
+def test_reproduce_on_celery_workers_gives_the_embedded_tables_bit_for_bit(
+    tmp_path: Path, celery_fleet: str
+) -> None:
     """``reproduce --executor celery`` with a real ``hushtune worker``: the same trials and Tables.
 
     The closest smaller version of ``reproduce --quick --executor celery`` (two algorithms, both
     calm and turbulent cases, 60 evaluations each): GWO on the paper's schedule collapses its
     last planned generation, so the evaluation cache is exercised on the distributed path too.
     """
-    from services.studies.testing import celery_workers
-    from tests.conftest import REDIS_TEST_DB, REDIS_TEST_URL, redis_alive
-
-    if not redis_alive():
-        pytest.skip("Redis is not running on 127.0.0.1:6379")
-    subprocess.run(["redis-cli", "-n", REDIS_TEST_DB, "flushdb"], capture_output=True, check=True)
     common = ["--algorithms", "gwo,pso", "--cases", "2,3", "--evals", "60", "--json"]
     local_url, celery_url = f"sqlite:///{tmp_path / 'local.db'}", f"sqlite:///{tmp_path / 'celery.db'}"
     local = _run(*common, "--db", local_url, "--workers", "1", timeout=600)
     assert local.returncode == 0, local.stderr[-3000:]
-    with celery_workers(REDIS_TEST_URL, 1, log_dir=tmp_path):
-        remote = subprocess.run(
-            [sys.executable, "-m", "services.cli", "reproduce", *common, "--db", celery_url,
-             "--executor", "celery", "--broker", REDIS_TEST_URL],
-            cwd=REPO, env=python_env(), capture_output=True, text=True, timeout=600,
-        )  # fmt: skip
+    remote = subprocess.run(
+        [sys.executable, "-m", "services.cli", "reproduce", *common, "--db", celery_url,
+         "--executor", "celery", "--broker", celery_fleet],
+        cwd=REPO, env=python_env(), capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
     assert remote.returncode == 0, remote.stderr[-3000:]
 
     def trials(url: str) -> list[tuple[Any, ...]]:

@@ -4,32 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from sqlalchemy import select
 
 import sim.cost
 from services.executors.local import LocalExecutor
 from services.store import Store
-from services.store.models import Controller, Study, Trial
+from services.store.models import Controller, Study
 from services.studies.scheduler import Scheduler, trial_seed
-from services.studies.service import cancel_study, create_study, pause_study, resume_study
+from services.studies.service import cancel_study, pause_study, resume_study
 from services.studies.testing import short_spec
-
-
-def _create(store: Store, spec: dict) -> int:
-    with store.transaction(write=True) as s:
-        return create_study(s, spec).id
-
-
-def _trials(store: Store, study_id: int) -> list[Trial]:
-    with store.transaction() as s:
-        return list(s.scalars(select(Trial).where(Trial.study_id == study_id).order_by(Trial.number)))
-
-
-def _study(store: Store, study_id: int) -> Study:
-    with store.transaction() as s:
-        study = s.get(Study, study_id)
-        assert study is not None
-        return study
+from tests.studies.helpers import create as _create
+from tests.studies.helpers import study as _study
+from tests.studies.helpers import trials as _trials
 
 
 def test_study_runs_exactly_its_budget_and_stores_the_best(

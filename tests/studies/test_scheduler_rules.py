@@ -9,35 +9,19 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from sqlalchemy import select
-
 from services.executors.base import Item
 from services.executors.inprocess import DUPLICATE, HOLD, LOSE, Broker, Fail, InProcessExecutor, SentTask
 from services.store import Store
-from services.store.models import Study, Trial
+from services.store.models import Study
 from services.studies.scheduler import Scheduler, trial_seed
-from services.studies.service import create_study, resume_study
+from services.studies.service import resume_study
 from services.studies.spec import parse_spec
 from services.studies.testing import short_spec
+from tests.studies.helpers import create as _create
+from tests.studies.helpers import study as _study
+from tests.studies.helpers import trials as _trials
 
 PER_TRIAL = {"enabled": True, "seeding": "per_trial"}
-
-
-def _create(store: Store, spec: dict) -> int:
-    with store.transaction(write=True) as s:
-        return create_study(s, spec).id
-
-
-def _trials(store: Store, sid: int) -> list[Trial]:
-    with store.transaction() as s:
-        return list(s.scalars(select(Trial).where(Trial.study_id == sid).order_by(Trial.number)))
-
-
-def _study(store: Store, sid: int) -> Study:
-    with store.transaction() as s:
-        study = s.get(Study, sid)
-        assert study is not None
-        return study
 
 
 def _trial_item(number: int) -> Callable[[Item], bool]:
