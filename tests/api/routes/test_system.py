@@ -38,7 +38,9 @@ def test_metrics_counts_studies_and_trials(client: TestClient, keys: Keys) -> No
 
 def test_dashboard_serves_page_script_and_packaged_plotly(client: TestClient) -> None:
     page = client.get("/dashboard")
-    assert page.status_code == 200 and "/dashboard/static/plotly.min.js" in page.text
+    assert page.status_code == 200 and "/dashboard/static/main.js" in page.text
+    # plotly.js is loaded on first use by the page's core module, from the server, never a CDN.
+    assert '"/dashboard/static/plotly.min.js"' in client.get("/dashboard/static/core.js").text
     assert client.get("/").url.path == "/dashboard"
     js = client.get("/dashboard/static/plotly.min.js")
     assert js.status_code == 200 and js.content == plotly_js_path().read_bytes()
