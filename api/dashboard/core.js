@@ -109,6 +109,15 @@ export class ApiError extends Error {
   constructor(status, code, message) { super(`${status} ${code}: ${message}`); this.status = status; }
 }
 
+// An answer prefetch.js asked for before the modules ran (a GET under the same key), used once.
+function takePrefetched(path, options) {
+  const pre = window.hushtunePrefetch;
+  if (!pre || (options.method && options.method !== "GET") || pre.key !== state.key || !pre.answers.has(path)) return null;
+  const answer = pre.answers.get(path);
+  pre.answers.delete(path);
+  return answer;
+}
+
 export async function api(path, options = {}) {
   const headers = Object.assign({ "Accept": "application/json" }, options.headers || {});
   if (state.key) headers["Authorization"] = "Bearer " + state.key;
@@ -116,7 +125,7 @@ export async function api(path, options = {}) {
     headers["Content-Type"] = "application/json";
     options.body = JSON.stringify(options.body);
   }
-  const res = await fetch(API + path, Object.assign({}, options, { headers }));
+  const res = await (takePrefetched(path, options) || fetch(API + path, Object.assign({}, options, { headers })));
   if (res.status === 204) return null;
   const data = await res.json().catch(() => ({}));
   if (!res.ok) {
