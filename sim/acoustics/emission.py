@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from sim._blas import one_thread_blas
 from sim.acoustics.bands import ASSETS_DIR, N_BANDS
 
 RPM_LAW_EXPONENT = 5.0
@@ -84,12 +85,13 @@ def _leaky_relu(x: np.ndarray, slope: float) -> np.ndarray:
 
 def _mlp(x: np.ndarray, weights: tuple[np.ndarray, ...], biases: tuple[np.ndarray, ...],
          slope: float) -> np.ndarray:
-    """Dense layers with LeakyReLU between them (none after the last)."""
+    """Dense layers with LeakyReLU between them (none after the last), the same bits in any process."""
     last = len(weights) - 1
-    for i, (wi, bi) in enumerate(zip(weights, biases, strict=True)):
-        x = x @ wi + bi
-        if i < last:
-            x = _leaky_relu(x, slope)
+    with one_thread_blas():
+        for i, (wi, bi) in enumerate(zip(weights, biases, strict=True)):
+            x = x @ wi + bi
+            if i < last:
+                x = _leaky_relu(x, slope)
     return x
 
 

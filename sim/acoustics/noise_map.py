@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from sim._blas import one_thread_blas
 from sim._jit import njit
 from sim.acoustics.absorption import absorption_db_per_m
 from sim.acoustics.bands import band_a_weighting_db
@@ -99,7 +100,8 @@ def received_energy_tables(table: SwlTable, d_max_m: float, temp_c: float, rel_h
     att = 10.0 ** (-(alpha[None, :] * d[:, None]) / 10.0)  # (n_d, 63)
     src = 10.0 ** (spec / 10.0)  # (n_zeta, 63)
     a_w = 10.0 ** (band_a_weighting_db() / 10.0)
-    return src @ att.T, (src * a_w) @ att.T
+    with one_thread_blas():  # the same bits in a 1-thread worker and a 2-thread API process
+        return src @ att.T, (src * a_w) @ att.T
 
 
 @njit
@@ -287,7 +289,7 @@ def receiver_spectra(trace: Any, step: int, settings: Any, table: SwlTable | Non
     down = body_down_axis(np.asarray(trace.euler, dtype=np.float64)[step])
     v = rec - src
     d = np.maximum(np.linalg.norm(v, axis=1), MIN_DISTANCE_M)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore"), one_thread_blas():
         c = np.where(np.linalg.norm(v, axis=1) > 1e-12, v @ down / np.linalg.norm(v, axis=1), 1.0)
     zeta = np.arccos(np.clip(c, -1.0, 1.0))
     spec = np.stack([np.interp(zeta, tab.zeta, tab.spectrum_ref_db[:, k]) for k in range(tab.freqs_hz.size)],

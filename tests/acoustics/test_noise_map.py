@@ -121,3 +121,35 @@ def test_receiver_spectra_agree_with_the_map() -> None:
     np.testing.assert_allclose(r.broadband_dba, m.lmax_dba[ix, iy], atol=0.05)
     with pytest.raises(IndexError, match="step"):
         receiver_spectra(tr, 5, s)
+
+
+_MAP_DIGEST = """
+import hashlib, numpy as np
+from sim.acoustics.noise_map import ground_noise_map
+from sim.engine import simulate_trace
+from sim.gains import named_gains
+from sim.params import Scenario
+scenario = Scenario.default("unseen_test")
+m = ground_noise_map(simulate_trace(named_gains("manual"), scenario, 0), scenario.noise)
+maps = (m.leq_db, m.lmax_db, m.leq_dba)
+print(hashlib.sha256(b"".join(np.ascontiguousarray(a).tobytes() for a in maps)).hexdigest())
+"""
+
+
+@pytest.mark.slow
+def test_noise_map_does_not_depend_on_the_blas_thread_count() -> None:
+    # A 1-thread worker and a 2-thread API process must draw the same map to the last bit
+    # (OpenBLAS blocks a product's sums by thread count; sim._blas holds the products to one thread).
+    import subprocess
+    import sys
+
+    from services.studies.testing import REPO, python_env
+
+    digests = {
+        threads: subprocess.run(
+            [sys.executable, "-c", _MAP_DIGEST], cwd=REPO, env=python_env(OPENBLAS_NUM_THREADS=threads),
+            capture_output=True, text=True, check=True, timeout=600,
+        ).stdout.strip()
+        for threads in ("1", "2")
+    }
+    assert len(set(digests.values())) == 1, digests
