@@ -201,8 +201,9 @@ def test_reproduce_on_celery_workers_gives_the_embedded_tables_bit_for_bit(
     assert local.returncode == 0, local.stderr[-3000:]
     remote = subprocess.run(
         [sys.executable, "-m", "services.cli", "reproduce", *common, "--db", celery_url,
-         "--executor", "celery", "--broker", celery_fleet],
-        cwd=REPO, env=python_env(), capture_output=True, text=True, timeout=600,
+         "--executor", "celery"],
+        cwd=REPO, env=python_env(HUSHTUNE_BROKER_URL=celery_fleet), capture_output=True, text=True,
+        timeout=600,
     )  # fmt: skip
     assert remote.returncode == 0, remote.stderr[-3000:]
 
