@@ -62,8 +62,27 @@ ABORT_NAMES: tuple[str | None, ...] = (
     "distance_divergence",
     "no_movement",
     "no_progress_first_waypoint",
+    "ground_impact",
 )
-"""Why a flight stopped early, indexed by the kernel's abort code (0: it did not)."""
+"""Why a flight stopped early, indexed by the kernel's abort code (0: it did not).
+
+``ground_impact`` is raised only by the realistic physics preset (``docs/physics-realistic.md``)."""
+
+FLIGHT_INDICATORS: tuple[str, ...] = (
+    "rpm_saturated_fraction",
+    "tilt_limited_fraction",
+    "min_altitude_m",
+    "mean_shaft_power_w",
+)
+"""Indicators of an evaluation beside ``METRIC_NAMES`` (fraction, fraction, m, W), both presets.
+
+Fraction of rotor-steps whose speed command sat at a limit (max RPM, or 0 / idle), fraction of
+control steps whose tilt command was limited, lowest altitude after take-off, and the mean shaft
+power (under the paper preset ``mean_power_w`` is shaft power; under the realistic preset it is
+electrical). Carried in ``Evaluation.indicators``; not stored as columns."""
+
+PHYSICS_PRESETS: tuple[str, ...] = ("paper", "realistic")
+"""The simulator's physics presets: the paper's model (bit for bit) and the realistic one."""
 
 # --- optimizers -------------------------------------------------------------------------------
 ALGORITHMS: tuple[str, ...] = ("random", "ga", "pso", "gwo", "bo", "cmaes", "sac", "td3")

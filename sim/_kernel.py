@@ -36,6 +36,7 @@ from sim._layout import (
     ABORT_ALTITUDE,
     ABORT_ATTITUDE,
     ABORT_DISTANCE,
+    ABORT_GROUND_IMPACT,
     ABORT_INVALID_GAINS,
     ABORT_NO_MOVEMENT,
     ABORT_NO_PROGRESS,
@@ -43,19 +44,29 @@ from sim._layout import (
     ABORT_NONE,
     CP_KAPPA,
     CP_RPM_MAX,
+    H_CQ,
+    H_CT,
+    H_WC,
+    H_WIND,
     M_FINAL_DIST,
     M_MEAN_POWER,
     M_MEAN_SWL,
+    M_MIN_ALT,
     M_MISSION_TIME,
     M_PEAK_POWER,
     M_PEAK_SWL,
+    M_RPM_SAT_STEPS,
+    M_SHAFT_ENERGY,
     M_STEPS,
+    M_TILT_LIM_STEPS,
     M_VINF_CLAMPED,
     M_WP_REACHED,
     N_ACC,
+    N_HR,
     N_INPUT,
     N_PID,
     N_STATE,
+    N_XR,
     PITCH,
     REC_P,
     REC_PITCH,
@@ -79,6 +90,11 @@ from sim._layout import (
     REC_YAW,
     REC_Z,
     ROLL,
+    RP_ETA,
+    RP_JR,
+    RP_IDLE_RPM,
+    RP_SUBSTEPS,
+    RP_TRUE_WIND_MIXER,
     SP_AUGMENT,
     SP_BOX_XMAX,
     SP_BOX_XMIN,
@@ -95,6 +111,7 @@ from sim._layout import (
     SP_NOISE_P,
     SP_NOMOVE_EPS,
     SP_NOMOVE_T,
+    SP_REALISTIC,
     SP_SUBSTEPS,
     SP_SWITCH_R,
     SP_TURB_ON,
@@ -124,6 +141,7 @@ from sim._layout import (
     VX,
     VY,
     VZ,
+    W1,
     YAW,
     P,
     Q,
@@ -137,11 +155,16 @@ from sim.controller import cascade
 from sim.dynamics import WORK_ROWS, advance
 from sim.interp import bilinear
 from sim.mixer import mix
+from sim.realistic import WORK_ROWS_REAL, advance_real, mean_wind, motor_rate
 from sim.turbulence import dryden_init, dryden_step
 
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 LN10_OVER_10 = math.log(10.0) / 10.0
 HALF_PI = 0.5 * math.pi
+AIRBORNE_M = 0.5
+"""Take-off: the vehicle counts as airborne once above this altitude [m] (ground impact, min altitude)."""
+COEF_MIN_RPM = 100.0
+"""Below this speed a rotor's T/w^2 and Q/w^2 are read at it (the table's ratio is 0/0 at rest) [RPM]."""
 
 
 @njit
@@ -296,6 +319,52 @@ def _rotor_forces(rpm: np.ndarray, vin: float, wind: np.ndarray, tab: ScenarioAr
 
 
 @njit(inline="always")
+def _rotor_coefficients(xr: np.ndarray, rpm_cmd: np.ndarray, vin: float, wind: np.ndarray, tab: ScenarioArrays,
+                        rp: np.ndarray, hr: np.ndarray, rpm: np.ndarray) -> tuple[float, float, float]:
+    """Realistic preset: the held ``hr`` (c_T, c_Q at the true inflow, commands, wind) and the step's start.
+
+    Writes the rotors' actual speeds [RPM] into ``rpm``; returns (T [N], shaft P [W], electrical P [W])
+    at the step's start, the motor torque being Q + J_r dw/dt (``sim.realistic``).
+    """
+    t_sum = 0.0
+    shaft = 0.0
+    elec = 0.0
+    jr = rp[RP_JR]
+    for i in range(4):
+        w = xr[W1 + i]
+        r_i = w / RPM_TO_RAD_S
+        rpm[i] = r_i
+        r_c = r_i if r_i > COEF_MIN_RPM else COEF_MIN_RPM
+        w_c = r_c * RPM_TO_RAD_S
+        inv_w2 = 1.0 / (w_c * w_c)
+        ct = bilinear(tab.thrust, r_c, tab.rpm_step, vin, tab.v_step) * inv_w2
+        cq = bilinear(tab.torque, r_c, tab.rpm_step, vin, tab.v_step) * inv_w2
+        hr[H_CT + i] = ct
+        hr[H_CQ + i] = cq
+        hr[H_WC + i] = rpm_cmd[i] * RPM_TO_RAD_S
+        qi = cq * w * w
+        t_sum += ct * w * w
+        shaft += qi * w
+        p_motor = (qi + jr * motor_rate(w, hr[H_WC + i], qi, rp)) * w
+        if p_motor > 0.0:
+            elec += p_motor
+    hr[H_WIND] = wind[0]
+    hr[H_WIND + 1] = wind[1]
+    hr[H_WIND + 2] = wind[2]
+    return t_sum, shaft, elec * rp[RP_ETA]
+
+
+@njit
+def _saturated_rotors(rpm_cmd: np.ndarray, rpm_min: float, rpm_max: float) -> int:
+    """How many of the four speed commands sit at a limit (max RPM, or the floor: 0 or idle)."""
+    n = 0
+    for i in range(4):
+        if rpm_cmd[i] >= rpm_max or rpm_cmd[i] <= rpm_min:
+            n += 1
+    return n
+
+
+@njit(inline="always")
 def _source_swl_db(rpm: np.ndarray, cos_tilt: float, tab: ScenarioArrays) -> float:
     """Vehicle source SWL [dB]: the four rotors' table levels at the tilt angle, power-summed."""
     zeta = math.acos(min(1.0, max(-1.0, cos_tilt)))
@@ -391,7 +460,7 @@ def _has_moved(x: np.ndarray, start: np.ndarray, eps: float) -> bool:
 def _write_results(terms: np.ndarray, metrics: np.ndarray, x: np.ndarray, wps: np.ndarray, ov: np.ndarray,
                    acc: np.ndarray, t_f: float, reached: int, steps: int, clamped: int, abort: int,
                    dt: float) -> None:
-    """The flight's raw terms [9] (unweighted; shaped in ``sim.cost``) and metrics [9]."""
+    """The flight's raw terms [9] (unweighted; shaped in ``sim.cost``) and first 9 metrics."""
     n_wp = wps.shape[0]
     lx = x[X] - wps[n_wp - 1, 0]
     ly = x[Y] - wps[n_wp - 1, 1]
@@ -421,24 +490,44 @@ def _write_results(terms: np.ndarray, metrics: np.ndarray, x: np.ndarray, wps: n
 
 
 @njit
+def _write_indicators(metrics: np.ndarray, rpm_sat: int, tilt_lim: int, min_alt: float, shaft_energy: float
+                      ) -> None:
+    """The kernel's last four metrics (``FLIGHT_INDICATORS`` in sim.engine): counts, altitude, energy."""
+    metrics[M_RPM_SAT_STEPS] = rpm_sat
+    metrics[M_TILT_LIM_STEPS] = tilt_lim
+    metrics[M_MIN_ALT] = min_alt if min_alt < np.inf else 0.0
+    metrics[M_SHAFT_ENERGY] = shaft_energy
+
+
+@njit
 def simulate_one(g: np.ndarray, noise: np.ndarray, sa: ScenarioArrays, terms: np.ndarray, metrics: np.ndarray,
                  rec: np.ndarray, record: bool) -> int:
-    """Fly one candidate; fill ``terms[9]`` (raw, unweighted), ``metrics[9]``; return the abort code.
+    """Fly one candidate; fill ``terms[9]`` (raw, unweighted), ``metrics[13]``; return the abort code.
 
     Args:
         g: gains [15]. noise: gust draws [n_steps + 1, 5] (row 0 initializes the filters).
         sa: the packed scenario. rec: trace rows [n_steps, N_REC], written when ``record``.
+
+    Notes:
+        Under the realistic preset (``sp[SP_REALISTIC]``, ``sim.realistic``) stages 2-5 and 7
+        differ: the mean wind is added to the gust, the mixer inverts thrust at the vehicle's
+        own inflow estimate with an idle floor, the rotors follow their commands through the
+        motor model inside the RK4 substeps, power is electrical, and a ground strike aborts.
     """
     sp = sa.sp
     vp = sa.vp
+    rp = sa.rp
     wps = sa.wps
     dt = sp[SP_DT]
-    nsub = int(sp[SP_SUBSTEPS])
+    real = sp[SP_REALISTIC] > 0.0
+    nsub = int(rp[RP_SUBSTEPS]) if real else int(sp[SP_SUBSTEPS])
     turb = sp[SP_TURB_ON] > 0.0
     augment = sp[SP_AUGMENT] > 0.0
     rot_v_max = (sa.thrust.shape[1] - 1) * sa.v_step
     box = _flight_box(sp)
     aug_a, aug_b = _augmentation(vp)
+    rpm_min = rp[RP_IDLE_RPM] if real else 0.0
+    true_wind_mixer = rp[RP_TRUE_WIND_MIXER] > 0.0
 
     x = np.zeros(N_STATE)
     xprev = np.zeros(N_STATE)
@@ -448,12 +537,20 @@ def simulate_one(g: np.ndarray, noise: np.ndarray, sa: ScenarioArrays, terms: np
     u = np.zeros(N_INPUT)
     ps = np.zeros((N_PID, 4))
     work = np.zeros((WORK_ROWS, N_STATE))
-    cmd = np.zeros(4)
+    cmd = np.zeros(5)
     rpm = np.zeros(4)
+    rpm_cmd = np.zeros(4)
     wind = np.zeros(3)
+    zero3 = np.zeros(3)
     ts = np.zeros(5)
     ov = np.zeros(wps.shape[0])
     acc = np.zeros(N_ACC)
+    xr = np.zeros(N_XR)
+    hr = np.zeros(N_HR)
+    work_r = np.zeros((WORK_ROWS_REAL, N_XR))
+    if real:
+        for i in range(4):
+            xr[W1 + i] = rpm_min * RPM_TO_RAD_S  # armed: the rotors idle on the ground
 
     abort = ABORT_NONE if _gains_valid(g) else ABORT_INVALID_GAINS
     if turb:
@@ -461,9 +558,14 @@ def simulate_one(g: np.ndarray, noise: np.ndarray, sa: ScenarioArrays, terms: np
     idx = 0
     reached = 0
     moved = False
+    airborne = x[Z] > AIRBORNE_M
+    min_alt = x[Z] if airborne else np.inf
     t_f = sp[SP_HORIZON]
     clamped = 0
     steps = 0
+    rpm_sat = 0
+    tilt_lim = 0
+    shaft_energy = 0.0
     for k in range(int(sp[SP_N_STEPS]) if abort == ABORT_NONE else 0):
         t = k * dt
         # 1. mission logic: switch at switch_r, end at end_r around the last waypoint
@@ -477,28 +579,55 @@ def simulate_one(g: np.ndarray, noise: np.ndarray, sa: ScenarioArrays, terms: np
         abort = _timeout(t, moved, reached, sp)
         if abort != ABORT_NONE:
             break
-        # 2. gust for this step (applied in this step, not the next)
+        # 2. gust for this step (applied in this step, not the next), plus the mean wind (realistic)
         if turb:
             _gust(ts, noise[k + 1], x, sp, dt, wind)
+        if real:
+            if not turb:
+                wind[0] = 0.0
+                wind[1] = 0.0
+                wind[2] = 0.0
+            mean_wind(x[Z], rp, wind)
         # 3. rotor inflow
         vin, cos_tilt, was_clamped = _rotor_inflow(x, wind, rot_v_max)
         if was_clamped:
             clamped += 1
-        # 4. controller and mixer
+        # 4. controller and mixer (realistic: thrust inverted at the vehicle's own inflow estimate)
         cascade(x, wps[idx, 0], wps[idx, 1], wps[idx, 2], wps[idx, 3], g, sa.cp, vp, ps, dt, cmd)
-        mix(cmd[0], cmd[1], cmd[2], cmd[3], vp[VP_ARM], sa.cp[CP_KAPPA], sa.thrust, sa.rpm_step,
-            sa.v_step, vin, sa.cp[CP_RPM_MAX], rpm)
-        # 5. rotor forces and source SWL, held over the step
-        t_sum, power = _rotor_forces(rpm, vin, wind, sa, augment, aug_a, aug_b, vp[VP_ARM], u)
+        if cmd[4] > 0.0:
+            tilt_lim += 1
+        if real:
+            v_mix = vin if true_wind_mixer else _rotor_inflow(x, zero3, rot_v_max)[0]
+            mix(cmd[0], cmd[1], cmd[2], cmd[3], vp[VP_ARM], sa.cp[CP_KAPPA], sa.thrust, sa.rpm_step,
+                sa.v_step, v_mix, sa.cp[CP_RPM_MAX], rpm_cmd, rpm_min)
+            rpm_sat += _saturated_rotors(rpm_cmd, rpm_min, sa.cp[CP_RPM_MAX])
+            # 5. rotor coefficients at the true inflow, held over the step; the speeds are state
+            for i in range(N_STATE):
+                xr[i] = x[i]
+            t_sum, shaft, power = _rotor_coefficients(xr, rpm_cmd, vin, wind, sa, rp, hr, rpm)
+        else:
+            mix(cmd[0], cmd[1], cmd[2], cmd[3], vp[VP_ARM], sa.cp[CP_KAPPA], sa.thrust, sa.rpm_step,
+                sa.v_step, vin, sa.cp[CP_RPM_MAX], rpm)
+            rpm_sat += _saturated_rotors(rpm, 0.0, sa.cp[CP_RPM_MAX])
+            # 5. rotor forces and source SWL, held over the step
+            t_sum, power = _rotor_forces(rpm, vin, wind, sa, augment, aug_a, aug_b, vp[VP_ARM], u)
+            shaft = power
         s_db = _source_swl_db(rpm, cos_tilt, sa)
         # 6. trace row and cost accumulators
         if record:
             _record(rec[k], t, x, rpm, t_sum, power, s_db, wind, idx)
         _accumulate_cost(acc, k, power, s_db, cmd[0], dt, sp[SP_NOISE_P])
+        shaft_energy += shaft * dt
         # 7. rigid body, then the abort checks on the new state
         for i in range(N_STATE):
             xprev[i] = x[i]
-        advance(x, u, vp, dt, nsub, work)
+        impact = False
+        if real:
+            impact = advance_real(xr, hr, vp, rp, dt, nsub, airborne, work_r)
+            for i in range(N_STATE):
+                x[i] = xr[i]
+        else:
+            advance(x, u, vp, dt, nsub, work)
         steps += 1
         if not _finite(x):
             for i in range(N_STATE):
@@ -506,6 +635,13 @@ def simulate_one(g: np.ndarray, noise: np.ndarray, sa: ScenarioArrays, terms: np
             abort = ABORT_NON_FINITE
             break
         acc[A_ATTITUDE_TV] += abs(x[ROLL] - xprev[ROLL]) + abs(x[PITCH] - xprev[PITCH])
+        if not airborne and x[Z] > AIRBORNE_M:
+            airborne = True
+        if airborne and x[Z] < min_alt:
+            min_alt = x[Z]
+        if impact:
+            abort = ABORT_GROUND_IMPACT
+            break
         abort = _divergence(x, box)
         if abort != ABORT_NONE:
             break
@@ -513,6 +649,7 @@ def simulate_one(g: np.ndarray, noise: np.ndarray, sa: ScenarioArrays, terms: np
             moved = _has_moved(x, sa.start, sp[SP_NOMOVE_EPS])
 
     _write_results(terms, metrics, x, wps, ov, acc, t_f, reached, steps, clamped, abort, dt)
+    _write_indicators(metrics, rpm_sat, tilt_lim, min_alt, shaft_energy)
     return abort
 
 
@@ -524,7 +661,7 @@ def run_batch(gains: np.ndarray, noise: np.ndarray, sa: ScenarioArrays, terms: n
     Args:
         gains: [B, 15]. noise: [B, n_steps + 1, 5] (or [B, 1, 5] with turbulence off).
         sa: the packed scenario (``sim.engine``).
-        terms, metrics: outputs [B, 9]. aborts: output [B] (int64).
+        terms: output [B, 9]. metrics: output [B, 13]. aborts: output [B] (int64).
         rec: trace buffer [B, n_steps, N_REC] when ``record``, else any [1, 1, N_REC].
     """
     for b in nb.prange(gains.shape[0]):

@@ -29,14 +29,29 @@ N_VP = 16
 # --- controller parameters cp[] ---
 (CP_VMAX_H, CP_VMAX_V, CP_TILT_MAX, CP_THRUST_MAX, CP_MOMENT_MAX_RP, CP_MOMENT_MAX_YAW, CP_KAPPA,
  CP_YAW_KP, CP_YAW_KI, CP_YAW_KD, CP_YAW_SP, CP_DFILT_ALPHA, CP_ICLAMP_FRAC, CP_FF_CAP,
- CP_RPM_MAX) = range(15)
-N_CP = 15
+ CP_RPM_MAX, CP_TILT_VECTOR) = range(16)
+N_CP = 16
 
 # --- run settings sp[] ---
 (SP_DT, SP_SUBSTEPS, SP_N_STEPS, SP_SWITCH_R, SP_END_R, SP_NOMOVE_T, SP_NOMOVE_EPS, SP_FIRST_WP_T,
  SP_BOX_XMIN, SP_BOX_XMAX, SP_BOX_YMIN, SP_BOX_YMAX, SP_BOX_ZMAX, SP_MARGIN, SP_TURB_ON, SP_W20,
- SP_V_FLOOR, SP_MIN_ALT_FT, SP_AUGMENT, SP_NOISE_P, SP_HORIZON) = range(21)
-N_SP = 21
+ SP_V_FLOOR, SP_MIN_ALT_FT, SP_AUGMENT, SP_NOISE_P, SP_HORIZON, SP_REALISTIC) = range(22)
+N_SP = 22
+
+# --- realistic-physics parameters rp[] (sim.realistic; zeros under the paper preset) ---
+(RP_INV_TAU, RP_TORQUE_MAX, RP_IDLE_RPM, RP_JR, RP_IX, RP_IY, RP_IZ, RP_DAMP_X, RP_DAMP_Y, RP_DAMP_Z,
+ RP_KDRAG_X, RP_KDRAG_Y, RP_KDRAG_Z, RP_WIND_6M, RP_WIND_DIR_X, RP_WIND_DIR_Y, RP_Z0, RP_VECTOR_TILT,
+ RP_TRUE_WIND_MIXER, RP_IMPACT_SPEED, RP_IMPACT_COS_TILT, RP_ETA, RP_SUBSTEPS) = range(23)
+N_RP = 23
+
+# --- realistic extended state xr[16]: the rigid body x[12], then the rotor speeds [rad/s] ---
+W1 = 12
+N_XR = 16
+
+# --- realistic held inputs hr[N_HR] over a control step: per-rotor T and Q coefficients
+#     [N s^2], [N m s^2] (T = c_T w^2 at this step's inflow), speed commands [rad/s], wind [m/s] ---
+H_CT, H_CQ, H_WC, H_WIND = 0, 4, 8, 12
+N_HR = 15
 
 # --- PID state rows ps[N_PID, 4] = (integral, previous measurement, filtered derivative, initialized) ---
 PID_POSX, PID_POSY, PID_ALT, PID_HSPF, PID_HSPL, PID_VSP, PID_ROLL, PID_PITCH, PID_YAW = range(9)
@@ -57,8 +72,9 @@ N_TERMS = 9
 
 # --- metrics ---
 (M_MISSION_TIME, M_WP_REACHED, M_FINAL_DIST, M_MEAN_POWER, M_PEAK_POWER, M_MEAN_SWL, M_PEAK_SWL,
- M_VINF_CLAMPED, M_STEPS) = range(9)
-N_METRICS = 9
+ M_VINF_CLAMPED, M_STEPS, M_RPM_SAT_STEPS, M_TILT_LIM_STEPS, M_MIN_ALT, M_SHAFT_ENERGY) = range(13)
+N_METRICS = 13
+"""Kernel metrics: the first 9 feed ``METRIC_NAMES``, the last 4 ``FLIGHT_INDICATORS`` (sim.engine)."""
 
 # --- cost accumulators acc[N_ACC] of one flight (sim._kernel): integrals, total variations, extremes ---
 (A_ENERGY, A_POWER_MAX, A_SWL_SUM, A_SWL_MAX, A_NOISE, A_THRUST_TV, A_PREV_THRUST, A_ATTITUDE_TV) = range(8)
@@ -73,6 +89,7 @@ ABORT_ALTITUDE = 4
 ABORT_DISTANCE = 5
 ABORT_NO_MOVEMENT = 6
 ABORT_NO_PROGRESS = 7
+ABORT_GROUND_IMPACT = 8
 
 # --- trace columns rec[n_steps, N_REC] ---
 (REC_T, REC_X, REC_Y, REC_Z, REC_VX, REC_VY, REC_VZ, REC_ROLL, REC_PITCH, REC_YAW, REC_P, REC_Q, REC_R,
@@ -91,6 +108,7 @@ class ScenarioArrays(NamedTuple):
         seg_c: ``max(0, u_j . u_{j+1})`` [n_wp] (overshoot, Table 3).
         start: start position [3] [m].
         vp, cp, sp: vehicle, controller and run parameters (VP_*, CP_*, SP_* above).
+        rp: realistic-physics parameters (RP_* above; read only when ``sp[SP_REALISTIC]``).
         thrust, torque: one rotor's T [N] and Q [N m] over (RPM, V_inf) [n_rpm, n_v].
         rpm_step, v_step: their grid steps [RPM], [m/s].
         swl: one rotor's broadband source SWL [dB] over (zeta, RPM) [n_zeta, n_rpm].
@@ -108,6 +126,7 @@ class ScenarioArrays(NamedTuple):
     vp: np.ndarray
     cp: np.ndarray
     sp: np.ndarray
+    rp: np.ndarray
     thrust: np.ndarray
     torque: np.ndarray
     rpm_step: float
@@ -117,5 +136,5 @@ class ScenarioArrays(NamedTuple):
     swl_rpm_step: float
 
 
-assert len(ABORT_NAMES) == ABORT_NO_PROGRESS + 1
+assert len(ABORT_NAMES) == ABORT_GROUND_IMPACT + 1
 assert len(TERM_NAMES) == N_TERMS

@@ -98,7 +98,11 @@ def announce_compile(
 
 
 def fly_hover() -> None:
-    """Fly one short hover: compiles (or loads) every kernel a study evaluation runs."""
+    """Fly one short hover per physics preset: compiles (or loads) every kernel a study evaluation runs.
+
+    One ``run_batch`` serves both presets (the realistic one is a branch of the same kernel), so
+    the paper hover compiles the realistic code path too; the realistic hover checks it runs.
+    """
     import numpy as np
 
     from sim.engine import evaluate
@@ -106,8 +110,10 @@ def fly_hover() -> None:
     from sim.missions import Mission
     from sim.params import Scenario
 
-    scen = Scenario.default().replace(mission=Mission.from_waypoints([{"x": 0.0, "y": 0.0, "z": 2.0}]))
-    evaluate(named_gains("manual")[None, :], scen, np.zeros(1, dtype=np.int64))
+    hover = Mission.from_waypoints([{"x": 0.0, "y": 0.0, "z": 2.0}])
+    for physics in ("paper", "realistic"):
+        scen = Scenario.default(hover, physics=physics)
+        evaluate(named_gains("manual")[None, :], scen, np.zeros(1, dtype=np.int64))
 
 
 def compile_all() -> None:

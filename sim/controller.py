@@ -26,6 +26,7 @@ from sim._layout import (
     CP_MOMENT_MAX_YAW,
     CP_THRUST_MAX,
     CP_TILT_MAX,
+    CP_TILT_VECTOR,
     CP_VMAX_V,
     CP_YAW_KD,
     CP_YAW_KI,
@@ -62,6 +63,7 @@ from sim._layout import (
     Z,
 )
 from sim.interp import wrap_angle
+from sim.realistic import limit_tilt
 
 
 @njit
@@ -128,7 +130,10 @@ def pid(ps: np.ndarray, j: int, e: float, meas: float, kp: float, ki: float, kd:
 @njit
 def cascade(x: np.ndarray, tx: float, ty: float, tz: float, vmax_h: float, g: np.ndarray,
             cp: np.ndarray, vp: np.ndarray, ps: np.ndarray, dt: float, cmd: np.ndarray) -> None:
-    """Compute ``cmd[4] = (u1 thrust [N], u2, u3, u4 moments [N m])`` for one control step.
+    """Compute ``cmd[:4] = (u1 thrust [N], u2, u3, u4 moments [N m])`` for one control step.
+
+    ``cmd[4]`` is set to 1.0 when the tilt command was limited this step (per axis, or the
+    thrust direction's total tilt when ``cp[CP_TILT_VECTOR]``, the realistic preset), else 0.0.
 
     Args:
         x: vehicle state [12].
@@ -139,7 +144,7 @@ def cascade(x: np.ndarray, tx: float, ty: float, tz: float, vmax_h: float, g: np
         vp: vehicle parameters.
         ps: PID states, updated.
         dt: control step [s].
-        cmd: output [4].
+        cmd: output [5].
     """
     alpha = cp[CP_DFILT_ALPHA]
     frac = cp[CP_ICLAMP_FRAC]
@@ -187,6 +192,11 @@ def cascade(x: np.ndarray, tx: float, ty: float, tz: float, vmax_h: float, g: np
     pitch_d = pid(ps, PID_HSPF, ef, mf, kp, ki, kd, -tilt, tilt, frac * tilt, dt, alpha, False)
     # positive roll accelerates towards -y (Eq. 3), hence the sign
     roll_d = -pid(ps, PID_HSPL, el, ml, kp, ki, kd, -tilt, tilt, frac * tilt, dt, alpha, False)
+    limited = abs(pitch_d) >= tilt or abs(roll_d) >= tilt
+    if cp[CP_TILT_VECTOR] > 0.0:
+        roll_d, pitch_d, scaled = limit_tilt(roll_d, pitch_d, tilt)
+        limited = limited or scaled
+    cmd[4] = 1.0 if limited else 0.0
     # 4. vertical speed -> thrust = hover feed-forward + correction, saturated to [0, 4 T_max]
     cc = math.cos(x[ROLL]) * math.cos(x[PITCH])
     cap = cp[CP_FF_CAP]

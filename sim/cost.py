@@ -43,6 +43,31 @@ def shape_raw(kernel_raw: np.ndarray, w: CostWeights) -> np.ndarray:
     return raw
 
 
+#: Aborts that end a flight in the air or on the ground against the pilot's will; the realistic
+#: preset costs them flat (``shape_abort``). Time-outs and invalid gains keep their own terms.
+DIVERGENCE_ABORTS = ("non_finite_state", "attitude_divergence", "altitude_divergence",
+                     "distance_divergence", "ground_impact")
+#: The terms that accumulate over the flight; under a flat abort they are dropped.
+_ACCUMULATED = ("attitude_oscillation", "thrust_oscillation", "overshoot", "power", "noise")
+
+
+def shape_abort(raw: np.ndarray, abort_reason: str | None, penalty: float) -> np.ndarray:
+    """Realistic preset: a flat penalty plus progress for a diverged or crashed flight.
+
+    The accumulated terms are zeroed, so the cost does not grow with how long a divergence
+    lasted; what remains is progress (the waypoints missed in ``completion``, the distance left
+    in ``final_distance``, the horizon as ``mission_time``) plus ``penalty`` added to ``completion``.
+    Other flights are returned unchanged.
+    """
+    if abort_reason not in DIVERGENCE_ABORTS:
+        return raw
+    out = raw.copy()
+    for name in _ACCUMULATED:
+        out[TERM_NAMES.index(name)] = 0.0
+    out[T_COMPLETION] += penalty
+    return out
+
+
 def weight_vector(w: CostWeights) -> np.ndarray:
     """The weights in ``TERM_NAMES`` order."""
     return np.array([getattr(w, n) for n in TERM_NAMES], dtype=np.float64)

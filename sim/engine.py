@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from hushtune.names import METRIC_NAMES
+from hushtune.names import FLIGHT_INDICATORS, METRIC_NAMES
 from sim import _kernel
 from sim._layout import (
     ABORT_NAMES,
@@ -32,6 +32,7 @@ from sim._layout import (
     CP_RPM_MAX,
     CP_THRUST_MAX,
     CP_TILT_MAX,
+    CP_TILT_VECTOR,
     CP_VMAX_H,
     CP_VMAX_V,
     CP_YAW_KD,
@@ -41,15 +42,20 @@ from sim._layout import (
     M_FINAL_DIST,
     M_MEAN_POWER,
     M_MEAN_SWL,
+    M_MIN_ALT,
     M_MISSION_TIME,
     M_PEAK_POWER,
     M_PEAK_SWL,
+    M_RPM_SAT_STEPS,
+    M_SHAFT_ENERGY,
     M_STEPS,
+    M_TILT_LIM_STEPS,
     M_VINF_CLAMPED,
     M_WP_REACHED,
     N_CP,
     N_METRICS,
     N_REC,
+    N_RP,
     N_SP,
     N_TERMS,
     N_VP,
@@ -85,6 +91,7 @@ from sim._layout import (
     SP_NOISE_P,
     SP_NOMOVE_EPS,
     SP_NOMOVE_T,
+    SP_REALISTIC,
     SP_SUBSTEPS,
     SP_SWITCH_R,
     SP_TURB_ON,
@@ -108,12 +115,37 @@ from sim._layout import (
     VP_RHO,
     ScenarioArrays,
 )
+from sim._layout import (
+    RP_DAMP_X,
+    RP_DAMP_Y,
+    RP_DAMP_Z,
+    RP_ETA,
+    RP_IDLE_RPM,
+    RP_IMPACT_COS_TILT,
+    RP_IMPACT_SPEED,
+    RP_INV_TAU,
+    RP_IX,
+    RP_IY,
+    RP_IZ,
+    RP_JR,
+    RP_KDRAG_X,
+    RP_KDRAG_Y,
+    RP_KDRAG_Z,
+    RP_SUBSTEPS,
+    RP_TORQUE_MAX,
+    RP_TRUE_WIND_MIXER,
+    RP_VECTOR_TILT,
+    RP_WIND_6M,
+    RP_WIND_DIR_X,
+    RP_WIND_DIR_Y,
+    RP_Z0,
+)
 from sim.acoustics.inloop import default_swl_table
-from sim.cost import TERM_NAMES, combine, shape_raw
+from sim.cost import TERM_NAMES, combine, shape_abort, shape_raw
 from sim.gains import N_GAINS
 from sim.interp import bilinear
 from sim.mixer import invert_thrust
-from sim.params import KNOT_M_S, Scenario
+from sim.params import KNOT_M_S, PhysicsSettings, Scenario
 
 
 @dataclass(frozen=True)
@@ -128,6 +160,8 @@ class Evaluation:
         abort_reason: ``None`` or a name from ``hushtune.names.ABORT_NAMES``.
         seed: the seed the gusts were drawn with.
         wall_time_s: wall time of this candidate's share of the batch [s].
+        indicators: ``FLIGHT_INDICATORS`` -> value (RPM-saturated and tilt-limited fractions,
+            minimum altitude after take-off [m], mean shaft power [W]); not part of the cost.
     """
 
     cost: float
@@ -137,12 +171,13 @@ class Evaluation:
     abort_reason: str | None
     seed: int
     wall_time_s: float = field(default=0.0, compare=False)
+    indicators: dict[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe dict (no NaN or inf)."""
         return {"cost": self.cost, "terms": dict(self.terms), "raw": dict(self.raw),
                 "metrics": dict(self.metrics), "abort_reason": self.abort_reason, "seed": self.seed,
-                "wall_time_s": self.wall_time_s}
+                "wall_time_s": self.wall_time_s, "indicators": dict(self.indicators)}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Evaluation:
@@ -151,7 +186,8 @@ class Evaluation:
                    raw={k: float(v) for k, v in d["raw"].items()},
                    metrics={k: float(v) for k, v in d["metrics"].items()},
                    abort_reason=d.get("abort_reason"), seed=int(d["seed"]),
-                   wall_time_s=float(d.get("wall_time_s", 0.0)))
+                   wall_time_s=float(d.get("wall_time_s", 0.0)),
+                   indicators={k: float(v) for k, v in (d.get("indicators") or {}).items()})
 
 
 @dataclass(frozen=True)
@@ -253,6 +289,8 @@ def _pack(scenario: Scenario) -> ScenarioArrays:
     cp[CP_ICLAMP_FRAC] = ctl.integral_clamp_fraction
     cp[CP_FF_CAP] = ctl.hover_ff_cap
     cp[CP_RPM_MAX] = veh.max_rpm
+    phys = scenario.physics
+    cp[CP_TILT_VECTOR] = 1.0 if phys.realistic and phys.vector_tilt_limit else 0.0
 
     n_steps = round(sim.horizon_s / sim.dt_s)
     pts = np.vstack([start[None, :], wps[:, :3]])
@@ -279,11 +317,41 @@ def _pack(scenario: Scenario) -> ScenarioArrays:
     sp[SP_MIN_ALT_FT] = tur.min_altitude_ft
     sp[SP_AUGMENT] = 1.0 if tur.paper_thrust_augmentation else 0.0
     sp[SP_NOISE_P] = scenario.cost_weights.noise_p
-    for a in (wps, seg_u, seg_c, start, vp, cp, sp):
+    sp[SP_REALISTIC] = 1.0 if phys.realistic else 0.0
+    rp = _pack_realistic(phys, env.air_density_kg_m3)
+    for a in (wps, seg_u, seg_c, start, vp, cp, sp, rp):
         a.setflags(write=False)
     return ScenarioArrays(wps=wps, seg_u=np.ascontiguousarray(seg_u), seg_c=seg_c, start=start, vp=vp, cp=cp,
-                          sp=sp, thrust=rot_t, torque=rot_q, rpm_step=rstep, v_step=vstep, swl=swl,
+                          sp=sp, rp=rp, thrust=rot_t, torque=rot_q, rpm_step=rstep, v_step=vstep, swl=swl,
                           zeta_step=zstep, swl_rpm_step=srstep)
+
+
+def _pack_realistic(phys: PhysicsSettings, rho: float) -> np.ndarray:
+    """The realistic preset's parts as ``rp[N_RP]`` (``sim._layout`` RP_*; zeros for the paper's)."""
+    rp = np.zeros(N_RP)
+    if not phys.realistic:
+        return rp
+    rp[RP_INV_TAU] = 1.0 / phys.motor_time_constant_s
+    rp[RP_TORQUE_MAX] = phys.motor_torque_limit_nm
+    rp[RP_IDLE_RPM] = phys.idle_rpm
+    rp[RP_JR] = phys.rotor_inertia_kg_m2
+    rp[RP_IX], rp[RP_IY], rp[RP_IZ] = phys.inertia_kg_m2
+    rp[RP_DAMP_X], rp[RP_DAMP_Y], rp[RP_DAMP_Z] = phys.rate_damping_nms
+    half = 0.5 * rho * phys.drag_coefficient
+    rp[RP_KDRAG_X], rp[RP_KDRAG_Y], rp[RP_KDRAG_Z] = (half * a for a in phys.drag_area_m2)
+    rp[RP_WIND_6M] = phys.wind_speed_6m_m_s
+    # blowing FROM wind_from_deg (clockwise from +y): the air moves towards the opposite bearing
+    bearing = math.radians(phys.wind_from_deg)
+    rp[RP_WIND_DIR_X] = -math.sin(bearing)
+    rp[RP_WIND_DIR_Y] = -math.cos(bearing)
+    rp[RP_Z0] = phys.wind_roughness_m
+    rp[RP_VECTOR_TILT] = 1.0 if phys.vector_tilt_limit else 0.0
+    rp[RP_TRUE_WIND_MIXER] = 1.0 if phys.mixer_uses_true_wind else 0.0
+    rp[RP_IMPACT_SPEED] = phys.ground_impact_speed_m_s
+    rp[RP_IMPACT_COS_TILT] = math.cos(math.radians(phys.ground_impact_tilt_deg))
+    rp[RP_ETA] = 1.0 / (phys.motor_efficiency * phys.esc_efficiency)
+    rp[RP_SUBSTEPS] = phys.substeps
+    return rp
 
 
 def _check_gains(gains: Any) -> np.ndarray:
@@ -344,6 +412,9 @@ def _evaluation(kernel_raw: np.ndarray, met: np.ndarray, abort: int, seed: int, 
                 wall: float) -> Evaluation:
     w = scenario.cost_weights
     raw = shape_raw(kernel_raw, w)
+    reason = ABORT_NAMES[int(abort)]
+    if scenario.physics.realistic:
+        raw = shape_abort(raw, reason, scenario.physics.abort_penalty)
     cost, terms, raw_d = combine(raw, w)
     metrics = {
         "mission_time_s": float(met[M_MISSION_TIME]),
@@ -357,8 +428,16 @@ def _evaluation(kernel_raw: np.ndarray, met: np.ndarray, abort: int, seed: int, 
         "vinf_clamped_steps": float(met[M_VINF_CLAMPED]),
     }
     metrics = {k: (v if math.isfinite(v) else 0.0) for k, v in metrics.items()}
-    return Evaluation(cost=cost, terms=terms, raw=raw_d, metrics=metrics,
-                      abort_reason=ABORT_NAMES[int(abort)], seed=int(seed), wall_time_s=wall)
+    steps = float(met[M_STEPS])
+    indicators = dict(zip(FLIGHT_INDICATORS, (
+        float(met[M_RPM_SAT_STEPS]) / (4.0 * steps) if steps > 0 else 0.0,
+        float(met[M_TILT_LIM_STEPS]) / steps if steps > 0 else 0.0,
+        float(met[M_MIN_ALT]),
+        float(met[M_SHAFT_ENERGY]) / (steps * scenario.sim.dt_s) if steps > 0 else 0.0,
+    ), strict=True))
+    indicators = {k: (v if math.isfinite(v) else 0.0) for k, v in indicators.items()}
+    return Evaluation(cost=cost, terms=terms, raw=raw_d, metrics=metrics, abort_reason=reason,
+                      seed=int(seed), wall_time_s=wall, indicators=indicators)
 
 
 def evaluate(gains: Any, scenario: Scenario, seeds: Any) -> list[Evaluation]:

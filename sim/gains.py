@@ -50,6 +50,21 @@ def named_gains(name: str) -> np.ndarray:
     return _vector(_data()[_NAMED_KEYS[name]])
 
 
+def realistic_reference() -> np.ndarray:
+    """The manual gains rescaled by hand for the realistic physics preset (docs/physics-realistic.md).
+
+    The paper's attitude gains (Kp 20, Kd 0.01) diverge at the realistic inertia with motor lag;
+    this set uses Kp_att 5, Ki_att 0.1, Kd_att 1 (damping ratio about 0.8 at I_x = 0.104 kg m^2)
+    and Kp_hsp 0.3, which keeps the velocity loop (about 9.81 Kp_hsp rad/s) well inside the
+    attitude loop (about 7 rad/s); with Kp_hsp 1 the cascade limit-cycles in wind. Not a tuned
+    optimum: a reference that flies, for tests and benchmarks.
+    """
+    g = named_gains("manual")
+    g[6:9] = (5.0, 0.1, 1.0)
+    g[9] = 0.3
+    return g
+
+
 def yaw_gains() -> tuple[float, float, float]:
     """The fixed yaw set (Kp, Ki, Kd) = (0.5, 1e-6, 0.1) of the paper's configuration."""
     kp, ki, kd = _data()["manual_ziegler_nichols"]["yaw"]

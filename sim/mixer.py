@@ -69,7 +69,8 @@ def invert_thrust(thrust_tab: np.ndarray, rpm_step: float, v_step: float, v_inf:
 
 @njit
 def mix(u1: float, u2: float, u3: float, u4: float, arm: float, kappa: float, thrust_tab: np.ndarray,
-        rpm_step: float, v_step: float, v_inf: float, rpm_max: float, rpm_out: np.ndarray) -> None:
+        rpm_step: float, v_step: float, v_inf: float, rpm_max: float, rpm_out: np.ndarray,
+        rpm_min: float = 0.0) -> None:
     """Allocate (u1 [N], u2, u3, u4 [N m]) to rotor speeds ``rpm_out[4]`` [RPM].
 
     Args:
@@ -80,6 +81,7 @@ def mix(u1: float, u2: float, u3: float, u4: float, arm: float, kappa: float, th
         v_inf: axial inflow [m/s], already clamped to the table.
         rpm_max: rotor speed limit [RPM].
         rpm_out: output [4].
+        rpm_min: rotor speed floor [RPM] (the realistic preset's idle; the paper's is 0).
     """
     quarter = 0.25 * u1
     b1 = quarter - u3 / (2.0 * arm)
@@ -88,7 +90,7 @@ def mix(u1: float, u2: float, u3: float, u4: float, arm: float, kappa: float, th
     b4 = quarter + u2 / (2.0 * arm)
     y = u4 / (4.0 * kappa)
     t_max = bilinear(thrust_tab, rpm_max, rpm_step, v_inf, v_step)
-    t_min = bilinear(thrust_tab, 0.0, rpm_step, v_inf, v_step)
+    t_min = bilinear(thrust_tab, rpm_min, rpm_step, v_inf, v_step)
     # roll/pitch before collective: shift the collective (or, if the moments alone do not
     # fit, scale them) so that every rotor is feasible; keeps attitude authority at full thrust
     hi = max(max(b1, b2), max(b3, b4))
@@ -130,4 +132,5 @@ def mix(u1: float, u2: float, u3: float, u4: float, arm: float, kappa: float, th
             t = t_max
         elif t < t_min:
             t = t_min
-        rpm_out[k] = invert_thrust(thrust_tab, rpm_step, v_step, v_inf, t, rpm_max)
+        rpm = invert_thrust(thrust_tab, rpm_step, v_step, v_inf, t, rpm_max)
+        rpm_out[k] = rpm if rpm > rpm_min else rpm_min

@@ -129,6 +129,140 @@ class TurbulenceSettings:
         _in_range("min_altitude_ft", self.min_altitude_ft, *MIN_ALTITUDE_RANGE_FT, "ft")
 
 
+DRYDEN_INTENSITY_KNOTS: dict[str, float] = {"light": 15.0, "moderate": 30.0, "severe": 45.0}
+"""MIL-F-8785C low-altitude turbulence: W20 [kt] of each intensity (the standard's Fig. 11)."""
+
+WIND_REFERENCE_HEIGHT_M = 6.0
+"""Height of the mean wind's reference speed [m] (about the standard's 20 ft)."""
+WIND_PROFILE_FLOOR_M = 1.0
+"""Below this height the log profile is held at its value here [m] (the law fails near z0)."""
+
+
+def _like(default: Any, value: Any) -> Any:
+    """``value`` in the type of ``default`` where that is lossless (an int for a float; a list for a tuple),
+    so that equal settings give equal scenario keys."""
+    if isinstance(default, tuple) and isinstance(value, list | tuple):
+        return tuple(_like(d, v) for d, v in zip(default, value, strict=False)) + tuple(value[len(default):])
+    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    return value
+
+
+def _tuple3(name: str, value: Any, lo: float, hi: float, unit: str) -> None:
+    if not isinstance(value, tuple) or len(value) != 3:
+        raise FieldError(name, f"must be 3 numbers in [{lo:g}, {hi:g}] {unit}, got {value!r}")
+    for i, v in enumerate(value):
+        _in_range(f"{name}.{i}", v, lo, hi, unit)
+
+
+@dataclass(frozen=True)
+class PhysicsSettings:
+    """The physics preset and the parts of the realistic model (``docs/physics-realistic.md``).
+
+    ``preset="paper"`` is the paper's model bit for bit (``docs/physics.md``); none of the other
+    fields is read, and each must keep its default (so ``PhysicsSettings()`` is the one paper
+    value, which ``Scenario.to_dict`` leaves out: paper scenarios keep their keys).
+    ``preset="realistic"`` flies the model below; every field is one part, with its default
+    from the doc's sources, and can be set on its own.
+
+    Attributes:
+        preset: ``"paper"`` or ``"realistic"``.
+        motor_time_constant_s: first-order lag of each rotor's speed to its command [s].
+        motor_torque_limit_nm: most torque a motor gives (accelerating or braking) [N m]; with
+            J_r it limits the slew rate |dw/dt| <= (tau_max -+ Q) / J_r.
+        idle_rpm: rotor speed floor in flight (an ESC's idle) [RPM].
+        rotor_inertia_kg_m2: J_r of propeller and motor bell [kg m^2] (``sim.airframe``).
+        inertia_kg_m2: (I_x, I_y, I_z) from the mass breakdown [kg m^2] (``sim.airframe``).
+        rate_damping_nms: linear body-rate damping (x, y, z) [N m s]: differential rotor inflow
+            in roll/pitch, rotor drag torque in yaw (replaces the paper's quadratic C_a).
+        drag_coefficient: C_d of the quadratic drag 0.5 rho C_d A |v_rel| v_rel [-].
+        drag_area_m2: reference areas (x, y, z) of the quadratic drag [m^2] (replaces linear C_d).
+        wind_speed_6m_m_s: mean wind at 6 m [m/s]; log profile in height.
+        wind_from_deg: direction the mean wind blows from, clockwise from +y (north) [deg].
+        wind_roughness_m: surface roughness length z0 of the log profile [m].
+        vector_tilt_limit: limit the total tilt of the thrust direction (not each axis) to
+            ``Vehicle.max_tilt_deg``.
+        mixer_uses_true_wind: invert thrust at the true inflow (the paper's, which cancels
+            vertical gusts) instead of the vehicle's own estimate from its velocity.
+        ground_impact_speed_m_s, ground_impact_tilt_deg: ground contact after take-off faster
+            than this, or at more tilt than this, aborts with ``ground_impact`` [m/s], [deg].
+        abort_penalty: flat cost of a divergence or ground impact; the time-accumulated terms of
+            an aborted flight are dropped so its cost does not grow with how long it diverged.
+        motor_efficiency, esc_efficiency: electrical power = motor shaft power / (eta_m eta_esc).
+        substeps: RK4 substeps per control step of the realistic model (its rigid body and
+            motors are far less stiff than the paper's; the doc shows 2 agrees with 8).
+    """
+
+    preset: str = "paper"
+    motor_time_constant_s: float = 0.04
+    motor_torque_limit_nm: float = 1.6
+    idle_rpm: float = 600.0
+    rotor_inertia_kg_m2: float = 1.79e-3
+    inertia_kg_m2: tuple[float, float, float] = (0.104, 0.102, 0.184)
+    rate_damping_nms: tuple[float, float, float] = (0.195, 0.195, 0.0188)
+    drag_coefficient: float = 1.0
+    drag_area_m2: tuple[float, float, float] = (0.08, 0.08, 0.12)
+    wind_speed_6m_m_s: float = 0.0
+    wind_from_deg: float = 0.0
+    wind_roughness_m: float = 0.03
+    vector_tilt_limit: bool = True
+    mixer_uses_true_wind: bool = False
+    ground_impact_speed_m_s: float = 2.0
+    ground_impact_tilt_deg: float = 30.0
+    abort_penalty: float = 1000.0
+    motor_efficiency: float = 0.85
+    esc_efficiency: float = 0.95
+    substeps: int = 2
+
+    def __post_init__(self) -> None:
+        # Physical ranges (FieldError naming the setting; callers add their prefix). The paper
+        # preset reads none of them, so it refuses any that was changed rather than ignore it.
+        if self.preset not in ("paper", "realistic"):
+            raise FieldError("preset", f"must be 'paper' or 'realistic', got {self.preset!r}")
+        for name in ("vector_tilt_limit", "mixer_uses_true_wind"):
+            if not isinstance(getattr(self, name), bool):
+                raise FieldError(name, f"must be true or false, got {getattr(self, name)!r}")
+        _in_range("motor_time_constant_s", self.motor_time_constant_s, 0.005, 1.0, "s")
+        _in_range("motor_torque_limit_nm", self.motor_torque_limit_nm, 0.01, 100.0, "N m")
+        _in_range("idle_rpm", self.idle_rpm, 0.0, 2000.0, "RPM")
+        _in_range("rotor_inertia_kg_m2", self.rotor_inertia_kg_m2, 1e-6, 0.1, "kg m^2")
+        _tuple3("inertia_kg_m2", self.inertia_kg_m2, 1e-4, 10.0, "kg m^2")
+        _tuple3("rate_damping_nms", self.rate_damping_nms, 0.0, 10.0, "N m s")
+        _in_range("drag_coefficient", self.drag_coefficient, 0.0, 3.0, "")
+        _tuple3("drag_area_m2", self.drag_area_m2, 0.0, 5.0, "m^2")
+        _in_range("wind_speed_6m_m_s", self.wind_speed_6m_m_s, 0.0, 30.0, "m/s")
+        _in_range("wind_from_deg", self.wind_from_deg, 0.0, 360.0, "deg")
+        _in_range("wind_roughness_m", self.wind_roughness_m, 1e-4, 0.5, "m")
+        _in_range("ground_impact_speed_m_s", self.ground_impact_speed_m_s, 0.1, 50.0, "m/s")
+        _in_range("ground_impact_tilt_deg", self.ground_impact_tilt_deg, 1.0, 90.0, "deg")
+        _in_range("abort_penalty", self.abort_penalty, 0.0, 1e6, "")
+        _in_range("motor_efficiency", self.motor_efficiency, 0.05, 1.0, "")
+        _in_range("esc_efficiency", self.esc_efficiency, 0.05, 1.0, "")
+        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or not 1 <= self.substeps <= 64:
+            raise FieldError("substeps", f"must be an integer in [1, 64], got {self.substeps!r}")
+        if self.preset == "paper":
+            changed = [f.name for f in dataclasses.fields(self)
+                       if f.name != "preset" and getattr(self, f.name) != f.default]
+            if changed:
+                raise FieldError(changed[0], "is a part of the realistic model; set the preset to 'realistic'")
+
+    @property
+    def realistic(self) -> bool:
+        """True for the realistic preset."""
+        return self.preset == "realistic"
+
+    @classmethod
+    def preset_named(cls, name: str, **overrides: Any) -> PhysicsSettings:
+        """The preset ``name`` with some parts set (tuples may be given as lists)."""
+        defaults = {f.name: f.default for f in dataclasses.fields(cls) if f.name != "preset"}
+        fixed: dict[str, Any] = {}
+        for key, value in overrides.items():
+            if key not in defaults:
+                raise FieldError(key, f"unknown setting; use one of {', '.join(sorted(defaults))}")
+            fixed[key] = _like(defaults[key], value)
+        return cls(preset=name, **fixed)
+
+
 @cache
 def _shipped_weights() -> dict[str, float]:
     """The calibrated weights of ``sim/assets/cost_weights.json`` (a missing file is an error, not 1s)."""
@@ -285,6 +419,8 @@ class Scenario:
         mission: the waypoint mission.
         vehicle, environment, turbulence, cost_weights, noise, sim, controller: settings.
         rotor_model: rotor table kind passed to ``sim.rotor.table.default_rotor_table``.
+        physics: the physics preset and its parts (``PhysicsSettings``); left out of
+            :meth:`to_dict` when it is the paper's, so paper scenarios keep their keys.
     """
 
     mission: Mission
@@ -296,6 +432,7 @@ class Scenario:
     sim: SimSettings = field(default_factory=SimSettings)
     controller: ControllerSettings = field(default_factory=ControllerSettings)
     rotor_model: str = "surrogate"
+    physics: PhysicsSettings = field(default_factory=PhysicsSettings)
 
     _PARTS: typing.ClassVar[dict[str, type]] = {
         "vehicle": Vehicle,
@@ -305,17 +442,23 @@ class Scenario:
         "noise": NoiseSettings,
         "sim": SimSettings,
         "controller": ControllerSettings,
+        "physics": PhysicsSettings,
     }
 
     @classmethod
-    def default(cls, mission: str | Mission = "training_composite", turbulence: bool = False) -> Scenario:
-        """The paper's setting on a packaged (or given) mission, turbulence off or on."""
+    def default(cls, mission: str | Mission = "training_composite", turbulence: bool = False,
+                physics: str = "paper") -> Scenario:
+        """The paper's setting (or the ``physics`` preset) on a packaged (or given) mission."""
         m = load_mission(mission) if isinstance(mission, str) else mission
-        return cls(mission=m, turbulence=TurbulenceSettings(enabled=bool(turbulence)))
+        return cls(mission=m, turbulence=TurbulenceSettings(enabled=bool(turbulence)),
+                   physics=PhysicsSettings(preset=physics))
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-safe nested dict (``from_dict`` inverts it)."""
-        return _to_jsonable(self)
+        """JSON-safe nested dict (``from_dict`` inverts it); no ``physics`` part for the paper's."""
+        out: dict[str, Any] = _to_jsonable(self)
+        if self.physics == PhysicsSettings():
+            del out["physics"]
+        return out
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Scenario:

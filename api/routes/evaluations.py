@@ -56,6 +56,7 @@ def create_evaluation(
             turbulence=body.turbulence,
             seeds=body.seeds,
             cost_weights=body.cost_weights,
+            physics=body.physics,
             owner_key_id=principal.key_id,
             max_unfinished=settings.api_max_unfinished_evaluations_per_key,
             admin=principal.is_admin,

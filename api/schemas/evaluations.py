@@ -19,10 +19,12 @@ from services.studies.spec import (
     CostWeights,
     MissionName,
     MissionWaypoints,
+    PhysicsSpec,
     TurbulenceSpec,
     WaypointSpec,
     check_waypoint_count,
     mission_input,
+    physics_input,
 )
 
 
@@ -43,11 +45,20 @@ class EvaluationCreate(BaseModel):
         description="Turbulence seeds; results are averaged over them.",
     )
     cost_weights: CostWeights | None = None
+    physics: PhysicsSpec = Field(
+        default_factory=PhysicsSpec,
+        description='"paper" (default) or "realistic", or {"preset": ..., "settings": {part: value}}.',
+    )
 
     @field_validator("mission", mode="before")
     @classmethod
     def _mission_object(cls, value: Any) -> Any:
         return mission_input(value)
+
+    @field_validator("physics", mode="before")
+    @classmethod
+    def _physics_name(cls, value: Any) -> Any:
+        return physics_input(value)
 
     @field_validator("mission")
     @classmethod

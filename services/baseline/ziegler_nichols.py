@@ -136,12 +136,12 @@ class LoopResult:
     history: list[dict[str, Any]] = field(default_factory=list)
 
 
-def _scenario(exp: Experiment) -> Any:
+def _scenario(exp: Experiment, physics: str = "paper") -> Any:
     from sim.missions import Mission
     from sim.params import Scenario
 
     mission = Mission.from_waypoints([list(exp.target)], name="zn_step", start=exp.start)
-    sc = Scenario.default(mission=mission)
+    sc = Scenario.default(mission=mission, physics=physics)
     # run for the whole horizon: the "end" radius is never met, the vehicle keeps holding the target
     return sc.replace(sim=dataclasses.replace(sc.sim, horizon_s=exp.horizon_s, end_radius_m=1e-9))
 
@@ -153,15 +153,16 @@ def _signal(trace: Any, name: str) -> np.ndarray:
     return arr[:, i]
 
 
-def probe(gains: np.ndarray, loop: str, kp: float, decay_tolerance: float = 0.05) -> Oscillation:
-    """Fly `EXPERIMENTS[loop]` with that loop at (kp, 0, 0) and analyse its signal."""
+def probe(gains: np.ndarray, loop: str, kp: float, decay_tolerance: float = 0.05,
+          physics: str = "paper") -> Oscillation:
+    """Fly `EXPERIMENTS[loop]` with that loop at (kp, 0, 0) under the ``physics`` preset; analyse its signal."""
     from sim.engine import simulate_trace
 
     exp = EXPERIMENTS[loop]
     g = np.array(gains, dtype=np.float64)
     i = LOOP_OFFSET[loop]
     g[i:i + 3] = (kp, 0.0, 0.0)
-    tr = simulate_trace(g, _scenario(exp), 0)
+    tr = simulate_trace(g, _scenario(exp, physics), 0)
     abort = tr.evaluation.abort_reason
     osc = analyse_oscillation(tr.t, _signal(tr, exp.signal), exp.window_s, decay_tolerance)
     if abort is not None:
@@ -172,7 +173,7 @@ def probe(gains: np.ndarray, loop: str, kp: float, decay_tolerance: float = 0.05
 
 
 def ultimate_gain(gains: np.ndarray, loop: str, bisections: int = 10, decay_tolerance: float = 0.05,
-                  max_doublings: int = 16) -> LoopResult:
+                  max_doublings: int = 16, physics: str = "paper") -> LoopResult:
     """K_u and T_u of one loop by bracketing and geometric bisection on Kp.
 
     Raises:
@@ -182,7 +183,7 @@ def ultimate_gain(gains: np.ndarray, loop: str, bisections: int = 10, decay_tole
     hist: list[dict[str, Any]] = []
 
     def test(kp: float) -> Oscillation:
-        o = probe(gains, loop, kp, decay_tolerance)
+        o = probe(gains, loop, kp, decay_tolerance, physics)
         hist.append({"kp": kp, "sustained": o.sustained, "ratio": o.ratio, "period_s": o.period_s,
                      "aborted": o.aborted})
         return o
@@ -244,7 +245,7 @@ class ZieglerNicholsResult:
 
 
 def ziegler_nichols(hold: str = "tuned", bisections: int = 10, decay_tolerance: float = 0.05,
-                    order: tuple[str, ...] = ORDER) -> ZieglerNicholsResult:
+                    order: tuple[str, ...] = ORDER, physics: str = "paper") -> ZieglerNicholsResult:
     """Run the whole procedure from the manual gains.
 
     Args:
@@ -252,6 +253,7 @@ def ziegler_nichols(hold: str = "tuned", bisections: int = 10, decay_tolerance: 
         bisections: bisection steps per loop (each halves the log-bracket).
         decay_tolerance: see `analyse_oscillation`.
         order: loops, inner to outer.
+        physics: the physics preset the step experiments fly (``"paper"`` or ``"realistic"``).
 
     Raises:
         ValueError: bad ``hold`` or loop name. RuntimeError: a loop without a bracket.
@@ -268,7 +270,8 @@ def ziegler_nichols(hold: str = "tuned", bisections: int = 10, decay_tolerance: 
     out = manual.copy()
     loops: dict[str, LoopResult] = {}
     for loop in order:
-        res = ultimate_gain(current if hold == "tuned" else manual, loop, bisections, decay_tolerance)
+        res = ultimate_gain(current if hold == "tuned" else manual, loop, bisections, decay_tolerance,
+                            physics=physics)
         loops[loop] = res
         i = LOOP_OFFSET[loop]
         out[i:i + 3] = res.gains

@@ -1,6 +1,6 @@
-"""The scenario options ``tune`` and ``evaluate`` share: mission, turbulence, seeding, cost weights.
+"""The scenario options ``tune`` and ``evaluate`` share: mission, turbulence, seeding, physics, cost weights.
 
-They become the ``mission``, ``turbulence`` and ``cost_weights`` fields of a `StudySpec` dict, which
+They become the ``mission``, ``turbulence``, ``physics`` and ``cost_weights`` fields of a `StudySpec` dict, which
 ``services.studies.spec.parse_spec`` validates and ``services.studies.resolve.build_scenario``
 resolves: the same path as a study or an evaluation submitted over REST, so the CLI accepts
 exactly what the API accepts and names a bad value by the same field (``turbulence.settings.x``).
@@ -13,11 +13,24 @@ import os
 from typing import Any
 
 from services.cli import CliError
+from hushtune.names import PHYSICS_PRESETS
 from services.cli._args import json_or_file, read_json_file, text
 
 
+def add_physics_argument(p: argparse.ArgumentParser) -> None:
+    """Add ``--physics paper|realistic`` (default: unset, which is the paper preset)."""
+    p.add_argument(
+        "--physics",
+        choices=PHYSICS_PRESETS,
+        default=None,
+        help="physics preset: paper (default, the paper's model bit for bit) or realistic "
+        "(motors, inertia, quadratic drag, wind, flight envelope; docs/physics-realistic.md)",
+    )
+
+
 def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
-    """Add ``--mission``, ``--turbulence``, ``--turbulence-settings``, ``--seeding``, ``--cost-weights``."""
+    """Add ``--mission``, ``--turbulence[-settings|-intensity]``, ``--seeding``, ``--physics[-settings]``,
+    ``--cost-weights``."""
     p.add_argument(
         "--mission",
         type=text(1000),
@@ -30,6 +43,18 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
         "--turbulence-settings",
         metavar="JSON",
         help='Dryden settings as JSON or a JSON file, e.g. \'{"w20_knots": 30, "min_altitude_ft": 20}\'',
+    )
+    p.add_argument(
+        "--turbulence-intensity",
+        choices=("light", "moderate", "severe"),
+        default=None,
+        help="MIL-F-8785C intensity: W20 = 15, 30 or 45 kt (instead of w20_knots)",
+    )
+    add_physics_argument(p)
+    p.add_argument(
+        "--physics-settings",
+        metavar="JSON",
+        help='parts of the realistic preset as JSON or a JSON file, e.g. \'{"wind_speed_6m_m_s": 5}\'',
     )
     p.add_argument(
         "--seeding",
@@ -67,13 +92,19 @@ def mission_value(text_: str) -> Any:
 
 
 def scenario_fields(args: argparse.Namespace) -> dict[str, Any]:
-    """The ``mission``, ``turbulence`` and ``cost_weights`` of a spec dict, from the options."""
+    """The ``mission``, ``turbulence``, ``physics`` and ``cost_weights`` of a spec dict, from the options."""
     turbulence: dict[str, Any] = {"enabled": bool(args.turbulence), "seeding": args.seeding or "common"}
     if args.turbulence_settings is not None:
         turbulence["settings"] = json_or_file(args.turbulence_settings, "--turbulence-settings")
+    if args.turbulence_intensity is not None:
+        turbulence["intensity"] = args.turbulence_intensity
+    physics: dict[str, Any] = {"preset": args.physics or "paper"}
+    if args.physics_settings is not None:
+        physics["settings"] = json_or_file(args.physics_settings, "--physics-settings")
     out: dict[str, Any] = {
         "mission": mission_value(args.mission or "training_composite"),
         "turbulence": turbulence,
+        "physics": physics,
     }
     if args.cost_weights is not None:
         out["cost_weights"] = json_or_file(args.cost_weights, "--cost-weights")
@@ -86,6 +117,9 @@ def scenario_given(args: argparse.Namespace) -> list[str]:
         "--mission": args.mission is not None,
         "--turbulence": bool(args.turbulence),
         "--turbulence-settings": args.turbulence_settings is not None,
+        "--turbulence-intensity": args.turbulence_intensity is not None,
+        "--physics": args.physics is not None,
+        "--physics-settings": args.physics_settings is not None,
         "--seeding": args.seeding is not None,
         "--cost-weights": args.cost_weights is not None,
     }
@@ -97,6 +131,9 @@ def scenario_given(args: argparse.Namespace) -> list[str]:
 _FLAGS = (
     ("turbulence.settings", "--turbulence-settings"),
     ("turbulence.seeding", "--seeding"),
+    ("turbulence.intensity", "--turbulence-intensity"),
+    ("physics.settings", "--physics-settings"),
+    ("physics", "--physics"),
     ("cost_weights", "--cost-weights"),
     ("settings", "--settings"),
     ("budget.max_evaluations", "--max-evals"),

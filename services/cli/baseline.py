@@ -20,6 +20,7 @@ from typing import Any
 from services.cli import CliError
 from services.cli._args import int_in, text
 from services.cli._common import add_db_argument, open_database, settings_for
+from services.cli._scenario import add_physics_argument
 
 
 def register(subparsers: Any) -> None:
@@ -38,6 +39,7 @@ def register(subparsers: Any) -> None:
                     help="bisection steps per loop, 0 to 40 (default 10)")
     zn.add_argument("--mission", default="training_composite", type=text(200),
                     help="mission for the cost (default training_composite)")
+    add_physics_argument(zn)
     zn.add_argument("--json", action="store_true", help="print JSON")
     zn.add_argument("--save", action="store_true",
                     help='store the gains as controller "ziegler-nichols" (source ziegler-nichols), the one '
@@ -55,21 +57,22 @@ def handler(args: argparse.Namespace) -> int:
     from sim.gains import named_gains
     from sim.params import Scenario
 
-    if args.save and (args.hold != "tuned" or args.bisections != 10):
-        raise CliError("--save stores the default procedure only (--hold tuned, --bisections 10)")
+    if args.save and (args.hold != "tuned" or args.bisections != 10 or args.physics != "paper"):
+        raise CliError("--save stores the default procedure only (--hold tuned, --bisections 10, --physics paper)")
     store = open_database(settings_for(args).database_url, create_if_blank=True) if args.save else None
     try:
-        scenario = Scenario.default(mission=args.mission)
+        scenario = Scenario.default(mission=args.mission, physics=args.physics)
     except (ValueError, KeyError) as exc:
         raise CliError(f"--mission: {exc}") from None
     try:
-        result = ziegler_nichols(hold=args.hold, bisections=args.bisections)
+        result = ziegler_nichols(hold=args.hold, bisections=args.bisections, physics=args.physics)
     except RuntimeError as exc:
         raise CliError(str(exc)) from None
     manual = named_gains("manual")
     zn_ev, man_ev = evaluate(np.stack([result.gains, manual]), scenario, [0, 0])
     out = result.to_dict()
     out["mission"] = args.mission
+    out["physics"] = args.physics
     out["cost"] = {"ziegler_nichols": zn_ev.cost, "manual": man_ev.cost}
     out["abort_reason"] = {"ziegler_nichols": zn_ev.abort_reason, "manual": man_ev.abort_reason}
     out["terms"] = {"ziegler_nichols": zn_ev.terms, "manual": man_ev.terms}

@@ -8,6 +8,7 @@ Examples::
     hushtune evaluate --gains study:7 --mission unseen_test          # the study's best trial
     hushtune tune --max-evals 40 --json | hushtune evaluate --gains - # what tune printed, from stdin
     hushtune evaluate --turbulence --turbulence-settings '{"w20_knots": 30}' --cost-weights '{"noise": 2}'
+    hushtune evaluate --physics realistic --physics-settings '{"wind_speed_6m_m_s": 5}'
     hushtune evaluate --scenario-of study:7 --trial best      # the study's best, bit for bit
     hushtune evaluate --scenario-of study:7                   # its baseline (warm start, trial 0's seed)
 
@@ -187,7 +188,7 @@ def resolve(args: argparse.Namespace) -> tuple[Any, np.ndarray, int, str]:
                     # No database to look a name up in: the name is then simply unknown (FieldError).
             with (store.transaction() if store is not None else nullcontext()) as session:
                 scenario_dict = evaluation_scenario(
-                    session, mission, fields["turbulence"], fields.get("cost_weights")
+                    session, mission, fields["turbulence"], fields.get("cost_weights"), fields["physics"]
                 )
             gains = _parse_gains(source, store)
             seed = 0 if args.seed is None else args.seed
@@ -219,12 +220,13 @@ def handler(args: argparse.Namespace) -> int:
         raise CliError(f"model data missing: {exc}") from exc
     turbulence = bool(scenario.turbulence.enabled)
     if args.json:
-        print(json.dumps({"mission": scenario.mission.name, "turbulence": turbulence, "seed": seed,
+        print(json.dumps({"mission": scenario.mission.name, "turbulence": turbulence,
+                          "physics": scenario.physics.preset, "seed": seed,
                           "scenario_key": scenario.key(), "gains": named(gains.tolist()), **ev.to_dict()},
                          indent=1))
         return 0
     turb = f"on (seed {seed})" if turbulence else "off"
-    print(f"mission {scenario.mission.name}, turbulence {turb}, {label}")
+    print(f"mission {scenario.mission.name}, turbulence {turb}, physics {scenario.physics.preset}, {label}")
     print(f"gains {json.dumps(named(gains.tolist()))}")
     print(f"{'term':22s} {'raw':>14s} {'weighted':>10s}")
     for name, value in ev.terms.items():
@@ -237,5 +239,7 @@ def handler(args: argparse.Namespace) -> int:
         else:
             shown = f"{v:.2f} {unit}"
         print(f"{text:22s} {shown}")
+    for key, v in ev.indicators.items():
+        print(f"{key.replace('_', ' '):22s} {v:.3f}")
     print(f"{'abort reason':22s} {ev.abort_reason or '-'}")
     return 0

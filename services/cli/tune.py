@@ -148,7 +148,8 @@ def check_offline(spec: Any) -> None:
 def _default_name(args: argparse.Namespace) -> str:
     mission = args.mission or "training_composite"
     mission = Path(mission).stem if mission.endswith(".json") else mission
-    return f"{args.algorithm}-{mission}-{args.warm_start.replace(',', '_')[:40]}-seed{args.seed}"[:200]
+    physics = "-realistic" if getattr(args, "physics", None) == "realistic" else ""
+    return f"{args.algorithm}-{mission}{physics}-{args.warm_start.replace(',', '_')[:40]}-seed{args.seed}"[:200]
 
 
 def _warm_start(args: argparse.Namespace) -> Any:

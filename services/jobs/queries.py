@@ -24,7 +24,7 @@ from hushtune.limits import INT32_MAX
 from hushtune.names import TERM_NAMES, EvaluationStatus
 from services.store import queries as store_queries
 from services.store.models import Controller, ControllerEvaluation, Flight, utcnow
-from services.studies.spec import TurbulenceSpec, WaypointSpec
+from services.studies.spec import PhysicsSpec, TurbulenceSpec, WaypointSpec
 
 MAX_SEEDS = 16
 """Most seeds one evaluation may fly."""
@@ -86,6 +86,7 @@ def evaluation_scenario(
     mission: str | Sequence[WaypointSpec | dict[str, Any]],
     turbulence: TurbulenceSpec | dict[str, Any],
     cost_weights: dict[str, float] | None,
+    physics: PhysicsSpec | dict[str, Any] | str | None = None,
 ) -> dict[str, Any]:
     """The scenario of an evaluation, resolved by the study service's own rules.
 
@@ -94,7 +95,7 @@ def evaluation_scenario(
     cost weights as a study, with the same checks.
 
     Raises:
-        FieldError: naming ``mission``, ``turbulence...`` or ``cost_weights...``.
+        FieldError: naming ``mission``, ``turbulence...``, ``physics...`` or ``cost_weights...``.
     """
     from services.studies.resolve import build_scenario
     from services.studies.spec import parse_spec
@@ -105,6 +106,7 @@ def evaluation_scenario(
             "algorithm": "random",
             "mission": mission if isinstance(mission, str) else list(mission),
             "turbulence": turbulence,
+            "physics": physics if physics is not None else "paper",
             "cost_weights": cost_weights,
             "budget": {"max_evaluations": 1},
         }
@@ -137,6 +139,7 @@ def create_evaluation(
     turbulence: TurbulenceSpec | None = None,
     seeds: Sequence[int] = (0,),
     cost_weights: dict[str, float] | None = None,
+    physics: PhysicsSpec | None = None,
     owner_key_id: int | None = None,
     max_unfinished: int | None = None,
     admin: bool = False,
@@ -164,7 +167,7 @@ def create_evaluation(
         if active + 1 > max_unfinished:
             raise TooManyEvaluations("unfinished controller evaluations", active, 1, max_unfinished)
     turbulence = turbulence or TurbulenceSpec()
-    scenario = evaluation_scenario(session, mission, turbulence, cost_weights)
+    scenario = evaluation_scenario(session, mission, turbulence, cost_weights, physics)
     row = ControllerEvaluation(
         controller_id=controller_id,
         scenario=scenario,

@@ -19,7 +19,7 @@ from sqlalchemy.orm import Session
 
 from hushtune.errors import FieldError
 from services.store import queries
-from services.studies.spec import MissionWaypoints, StudySpec
+from services.studies.spec import MissionWaypoints, PhysicsSpec, StudySpec, TurbulenceSpec
 
 _SET_ELSEWHERE = ("enabled", "seed_mode", "fixed_seed")
 """Turbulence fields a spec sets with ``turbulence.enabled`` and ``turbulence.seeding``."""
@@ -44,17 +44,64 @@ def sim_mission(waypoints: Sequence[Any], *, name: str, field: str) -> Any:
         raise FieldError(field, str(exc)) from None
 
 
+def turbulence_settings(turb: TurbulenceSpec) -> Any:
+    """The ``sim.params.TurbulenceSettings`` of a spec's turbulence (seeding is the scheduler's).
+
+    Raises:
+        FieldError: naming ``turbulence.settings.<key>`` or ``turbulence.intensity``.
+    """
+    from sim.params import DRYDEN_INTENSITY_KNOTS, TurbulenceSettings
+
+    turb_kwargs: dict[str, Any] = dict(turb.settings)
+    settable = [f.name for f in dataclasses.fields(TurbulenceSettings) if f.name not in _SET_ELSEWHERE]
+    for key in turb_kwargs:
+        if key in _SET_ELSEWHERE:
+            raise FieldError(
+                f"turbulence.settings.{key}", "set it through turbulence.enabled and turbulence.seeding"
+            )
+        if key not in settable:
+            known = ", ".join(settable)
+            raise FieldError(f"turbulence.settings.{key}", f"unknown setting; use one of {known}")
+    if turb.intensity is not None:
+        if "w20_knots" in turb_kwargs:
+            raise FieldError("turbulence.intensity", "give it or turbulence.settings.w20_knots, not both")
+        turb_kwargs["w20_knots"] = DRYDEN_INTENSITY_KNOTS[turb.intensity]
+    try:
+        return TurbulenceSettings(enabled=turb.enabled, **turb_kwargs)
+    except FieldError as exc:  # the physical ranges (sim.params), named by the setting
+        raise exc.within("turbulence.settings") from None
+
+
+def physics_settings(phys: PhysicsSpec) -> Any:
+    """The ``sim.params.PhysicsSettings`` of a spec's physics (preset and parts).
+
+    Raises:
+        FieldError: naming ``physics.settings.<key>`` (unknown, out of range, or given with the
+            paper preset, which has no parts to set).
+    """
+    from sim.params import PhysicsSettings
+
+    if phys.preset == "paper" and phys.settings:
+        key = next(iter(phys.settings))
+        raise FieldError(f"physics.settings.{key}", "the paper preset has no parts to set; use preset 'realistic'")
+    try:
+        return PhysicsSettings.preset_named(phys.preset, **phys.settings)
+    except FieldError as exc:
+        raise exc.within("physics.settings") from None
+
+
 def build_scenario(spec: StudySpec, session: Session | None = None) -> dict[str, Any]:
-    """The ``Scenario.to_dict()`` of a spec: mission, turbulence and cost weights.
+    """The ``Scenario.to_dict()`` of a spec: mission, turbulence, physics and cost weights.
 
     A mission name is looked up in the packaged missions first, then in the
     ``missions`` table (when ``session`` is given).
 
     Raises:
-        FieldError: naming ``mission``, ``turbulence.settings`` or ``cost_weights``.
+        FieldError: naming ``mission``, ``turbulence.settings``, ``physics.settings`` or
+            ``cost_weights``.
     """
     from sim.missions import MISSION_NAMES, load_mission
-    from sim.params import CostWeights, Scenario, TurbulenceSettings
+    from sim.params import CostWeights, Scenario
 
     if isinstance(spec.mission, str):
         if spec.mission in MISSION_NAMES:
@@ -71,24 +118,12 @@ def build_scenario(spec: StudySpec, session: Session | None = None) -> dict[str,
         # The validator unwraps {"waypoints": [...]}; the model form is read the same for safety.
         waypoints = spec.mission.waypoints if isinstance(spec.mission, MissionWaypoints) else spec.mission
         mission = sim_mission([w.model_dump() for w in waypoints], name="custom", field="mission")
-    turb_kwargs: dict[str, Any] = dict(spec.turbulence.settings)
-    settable = [f.name for f in dataclasses.fields(TurbulenceSettings) if f.name not in _SET_ELSEWHERE]
-    for key in turb_kwargs:
-        if key in _SET_ELSEWHERE:
-            raise FieldError(
-                f"turbulence.settings.{key}", "set it through turbulence.enabled and turbulence.seeding"
-            )
-        if key not in settable:
-            known = ", ".join(settable)
-            raise FieldError(f"turbulence.settings.{key}", f"unknown setting; use one of {known}")
-    try:
-        turbulence = TurbulenceSettings(enabled=spec.turbulence.enabled, **turb_kwargs)
-    except FieldError as exc:  # the physical ranges (sim.params), named by the setting
-        raise exc.within("turbulence.settings") from None
+    turbulence = turbulence_settings(spec.turbulence)
+    physics = physics_settings(spec.physics)
     weights = CostWeights()
     if spec.cost_weights:
         weights = dataclasses.replace(weights, **spec.cost_weights)
-    return Scenario(mission=mission, turbulence=turbulence, cost_weights=weights).to_dict()
+    return Scenario(mission=mission, turbulence=turbulence, cost_weights=weights, physics=physics).to_dict()
 
 
 def scenario_key(scenario: dict[str, Any]) -> str:

@@ -19,6 +19,11 @@ Fields:
   the list).
 - ``turbulence``: ``{"enabled": bool, "seeding": "common" | "per_trial",
   "settings": {...}}`` (settings are ``sim.params.TurbulenceSettings`` fields).
+- ``turbulence.intensity``: ``"light"``, ``"moderate"`` or ``"severe"`` sets W20 to MIL-F-8785C's
+  15, 30 or 45 kt (instead of ``settings.w20_knots``).
+- ``physics``: ``"paper"`` (default, the paper's model bit for bit) or ``"realistic"``, or
+  ``{"preset": ..., "settings": {...}}`` whose settings are ``sim.params.PhysicsSettings`` parts
+  (realistic preset only; tuples as lists), see ``docs/physics-realistic.md``.
 - ``cost_weights``: ``{term: weight}`` overrides of ``sim.params.CostWeights``.
 - ``budget``: at least one of ``max_evaluations``, ``max_active_seconds``
   (active wall time summed across restarts) and ``target_cost``.
@@ -269,6 +274,25 @@ class TurbulenceSpec(_Strict):
     # of StudySpec stays as published (an enum would become a separate component).
     seeding: Literal["common", "per_trial"] = "common"
     settings: dict[Key, float | int | bool] = Field(default_factory=dict, max_length=MAX_SETTINGS_ITEMS)
+    intensity: Literal["light", "moderate", "severe"] | None = Field(
+        None, description="MIL-F-8785C intensity: W20 = 15, 30 or 45 kt (instead of settings.w20_knots)."
+    )
+
+
+PhysicsSetting = float | int | bool | Annotated[list[float], Field(min_length=3, max_length=3)]
+"""A part of the realistic model: a number, a switch, or an (x, y, z) triple."""
+
+
+class PhysicsSpec(_Strict):
+    """The physics preset and, for the realistic one, its parts (``sim.params.PhysicsSettings``)."""
+
+    preset: Literal["paper", "realistic"] = "paper"
+    settings: dict[Key, PhysicsSetting] = Field(default_factory=dict, max_length=MAX_SETTINGS_ITEMS)
+
+
+def physics_input(value: Any) -> Any:
+    """A preset given by its name alone (``"realistic"``) becomes ``{"preset": name}``."""
+    return {"preset": value} if isinstance(value, str) else value
 
 
 class Budget(_Strict):
@@ -306,6 +330,10 @@ class StudySpec(_Strict):
         description='A mission name (packaged or stored), a list of waypoints, or {"waypoints": [...]}.',
     )
     turbulence: TurbulenceSpec = Field(default_factory=TurbulenceSpec)
+    physics: PhysicsSpec = Field(
+        default_factory=PhysicsSpec,
+        description='"paper" (default) or "realistic", or {"preset": ..., "settings": {part: value}}.',
+    )
     cost_weights: CostWeights | None = None
     budget: Budget
     seed: int = Field(0, ge=0, le=SEED_MAX)
@@ -329,6 +357,11 @@ class StudySpec(_Strict):
     @classmethod
     def _mission_object(cls, value: Any) -> Any:
         return mission_input(value)
+
+    @field_validator("physics", mode="before")
+    @classmethod
+    def _physics_name(cls, value: Any) -> Any:
+        return physics_input(value)
 
     @field_validator("warm_start")
     @classmethod
