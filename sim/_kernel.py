@@ -91,8 +91,8 @@ from sim._layout import (
     REC_Z,
     ROLL,
     RP_ETA,
-    RP_JR,
     RP_IDLE_RPM,
+    RP_JR,
     RP_SUBSTEPS,
     RP_TRUE_WIND_MIXER,
     SP_AUGMENT,
@@ -319,8 +319,9 @@ def _rotor_forces(rpm: np.ndarray, vin: float, wind: np.ndarray, tab: ScenarioAr
 
 
 @njit(inline="always")
-def _rotor_coefficients(xr: np.ndarray, rpm_cmd: np.ndarray, vin: float, wind: np.ndarray, tab: ScenarioArrays,
-                        rp: np.ndarray, hr: np.ndarray, rpm: np.ndarray) -> tuple[float, float, float]:
+def _rotor_coefficients(xr: np.ndarray, rpm_cmd: np.ndarray, vin: float, wind: np.ndarray,
+                        tab: ScenarioArrays, rp: np.ndarray, hr: np.ndarray, rpm: np.ndarray
+                        ) -> tuple[float, float, float]:
     """Realistic preset: the held ``hr`` (c_T, c_Q at the true inflow, commands, wind) and the step's start.
 
     Writes the rotors' actual speeds [RPM] into ``rpm``; returns (T [N], shaft P [W], electrical P [W])

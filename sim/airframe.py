@@ -61,7 +61,8 @@ def parts() -> list[Part]:
         out.append(Part(f"motor {i}", 0.28, (x, y, 0.03), (0.08, 0.08, 0.04)))
         out.append(Part(f"propeller {i}", 0.055, (x, y, 0.07), (0.0, 0.0, 0.0)))
         out.append(_arm(i, x, y))
-    out.append(Part("centre body (frame, avionics, GNSS, gimbal port)", 1.30, (0.0, 0.0, 0.0), (0.22, 0.22, 0.10)))
+    out.append(Part("centre body (frame, avionics, GNSS, gimbal port)", 1.30, (0.0, 0.0, 0.0),
+                    (0.22, 0.22, 0.10)))
     out.append(Part("batteries (2 x 0.9 kg)", 1.80, (0.0, 0.0, 0.02), (0.16, 0.16, 0.08)))
     out.append(Part("landing gear (two skids)", 0.14, (0.0, 0.12, -0.15), (0.30, 0.0, 0.0)))
     out.append(Part("landing gear (two skids)", 0.14, (0.0, -0.12, -0.15), (0.30, 0.0, 0.0)))
@@ -89,7 +90,8 @@ def inertia_kg_m2() -> tuple[float, float, float]:
     d = c - cg
     total = np.zeros(3)
     for p, (dx, dy, dz) in zip(ps, d, strict=True):
-        total += _own_inertia(p) + p.mass_kg * np.array([dy * dy + dz * dz, dx * dx + dz * dz, dx * dx + dy * dy])
+        shift = np.array([dy * dy + dz * dz, dx * dx + dz * dz, dx * dx + dy * dy])
+        total += _own_inertia(p) + p.mass_kg * shift
     return float(total[0]), float(total[1]), float(total[2])
 
 

@@ -238,13 +238,14 @@ class PhysicsSettings:
         _in_range("abort_penalty", self.abort_penalty, 0.0, 1e6, "")
         _in_range("motor_efficiency", self.motor_efficiency, 0.05, 1.0, "")
         _in_range("esc_efficiency", self.esc_efficiency, 0.05, 1.0, "")
-        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or not 1 <= self.substeps <= 64:
+        n = self.substeps
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 64:
             raise FieldError("substeps", f"must be an integer in [1, 64], got {self.substeps!r}")
         if self.preset == "paper":
             changed = [f.name for f in dataclasses.fields(self)
                        if f.name != "preset" and getattr(self, f.name) != f.default]
             if changed:
-                raise FieldError(changed[0], "is a part of the realistic model; set the preset to 'realistic'")
+                raise FieldError(changed[0], "is a part of the realistic model; set the preset 'realistic'")
 
     @property
     def realistic(self) -> bool:

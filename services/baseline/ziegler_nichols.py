@@ -155,7 +155,7 @@ def _signal(trace: Any, name: str) -> np.ndarray:
 
 def probe(gains: np.ndarray, loop: str, kp: float, decay_tolerance: float = 0.05,
           physics: str = "paper") -> Oscillation:
-    """Fly `EXPERIMENTS[loop]` with that loop at (kp, 0, 0) under the ``physics`` preset; analyse its signal."""
+    """Fly `EXPERIMENTS[loop]` with that loop at (kp, 0, 0) under ``physics``; analyse its signal."""
     from sim.engine import simulate_trace
 
     exp = EXPERIMENTS[loop]

@@ -1,7 +1,7 @@
 """The scenario options ``tune`` and ``evaluate`` share: mission, turbulence, seeding, physics, cost weights.
 
-They become the ``mission``, ``turbulence``, ``physics`` and ``cost_weights`` fields of a `StudySpec` dict, which
-``services.studies.spec.parse_spec`` validates and ``services.studies.resolve.build_scenario``
+They become the ``mission``, ``turbulence``, ``physics`` and ``cost_weights`` fields of a `StudySpec`
+dict, which ``services.studies.spec.parse_spec`` validates and ``services.studies.resolve.build_scenario``
 resolves: the same path as a study or an evaluation submitted over REST, so the CLI accepts
 exactly what the API accepts and names a bad value by the same field (``turbulence.settings.x``).
 """
@@ -12,8 +12,8 @@ import argparse
 import os
 from typing import Any
 
-from services.cli import CliError
 from hushtune.names import PHYSICS_PRESETS
+from services.cli import CliError
 from services.cli._args import json_or_file, read_json_file, text
 
 

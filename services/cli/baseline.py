@@ -58,7 +58,9 @@ def handler(args: argparse.Namespace) -> int:
     from sim.params import Scenario
 
     if args.save and (args.hold != "tuned" or args.bisections != 10 or args.physics != "paper"):
-        raise CliError("--save stores the default procedure only (--hold tuned, --bisections 10, --physics paper)")
+        raise CliError(
+            "--save stores the default procedure only (--hold tuned, --bisections 10, --physics paper)"
+        )
     store = open_database(settings_for(args).database_url, create_if_blank=True) if args.save else None
     try:
         scenario = Scenario.default(mission=args.mission, physics=args.physics)

@@ -149,7 +149,8 @@ def _default_name(args: argparse.Namespace) -> str:
     mission = args.mission or "training_composite"
     mission = Path(mission).stem if mission.endswith(".json") else mission
     physics = "-realistic" if getattr(args, "physics", None) == "realistic" else ""
-    return f"{args.algorithm}-{mission}{physics}-{args.warm_start.replace(',', '_')[:40]}-seed{args.seed}"[:200]
+    warm = args.warm_start.replace(",", "_")[:40]
+    return f"{args.algorithm}-{mission}{physics}-{warm}-seed{args.seed}"[:200]
 
 
 def _warm_start(args: argparse.Namespace) -> Any:

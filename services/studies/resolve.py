@@ -83,7 +83,9 @@ def physics_settings(phys: PhysicsSpec) -> Any:
 
     if phys.preset == "paper" and phys.settings:
         key = next(iter(phys.settings))
-        raise FieldError(f"physics.settings.{key}", "the paper preset has no parts to set; use preset 'realistic'")
+        raise FieldError(
+            f"physics.settings.{key}", "the paper preset has no parts to set; use preset 'realistic'"
+        )
     try:
         return PhysicsSettings.preset_named(phys.preset, **phys.settings)
     except FieldError as exc:

@@ -17,7 +17,7 @@ import pytest
 
 from hushtune.errors import FieldError
 from sim import airframe
-from sim._layout import H_CQ, H_CT, H_WC, H_WIND, N_HR, N_XR, W1, P, Q, R
+from sim._layout import H_CQ, H_CT, H_WC, N_HR, N_XR, W1, P, Q, R
 from sim.engine import _pack, evaluate, simulate_trace
 from sim.gains import named_gains, realistic_reference
 from sim.missions import Mission
@@ -216,7 +216,7 @@ def test_vector_tilt_limit_holds_total_tilt_on_a_diagonal() -> None:
         tr = simulate_trace(gains, sc, 0)
         tilts[preset] = np.degrees(np.arccos(np.cos(tr.euler[:, 0]) * np.cos(tr.euler[:, 1])))
     assert tilts["paper"].max() > 38.0
-    assert 29.5 < np.percentile(tilts["realistic"], 95) and tilts["realistic"].max() < 31.0
+    assert np.percentile(tilts["realistic"], 95) > 29.5 and tilts["realistic"].max() < 31.0
     r, p, limited = limit_tilt(math.radians(30.0), math.radians(30.0), math.radians(30.0))
     assert limited and math.degrees(math.acos(math.cos(r) * math.cos(p))) == pytest.approx(30.0, abs=1e-9)
     assert r == pytest.approx(p)

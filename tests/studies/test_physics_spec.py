@@ -1,0 +1,85 @@
+"""The physics preset through the StudySpec and the CLI (REST in ``tests/api/routes/test_physics.py``).
+
+A realistic preset and its parts resolve into the stored Scenario; an out-of-range part, an unknown
+part or a part given with the paper preset is a FieldError naming ``physics.settings.<part>`` (422
+over REST, one line and exit 2 on the CLI), raised before anything is written.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from hushtune.errors import FieldError
+from services.cli import main
+from services.studies.resolve import build_scenario
+from services.studies.spec import parse_spec
+from sim.params import PhysicsSettings, Scenario
+
+
+def _spec(**over: object) -> dict:
+    return {"name": "p", "algorithm": "random", "budget": {"max_evaluations": 2}, **over}
+
+
+def test_realistic_preset_and_parts_resolve_into_the_scenario() -> None:
+    spec = parse_spec(_spec(physics={"preset": "realistic", "settings": {
+        "wind_speed_6m_m_s": 5, "inertia_kg_m2": [0.1, 0.1, 0.2], "vector_tilt_limit": False}},
+        turbulence={"enabled": True, "intensity": "moderate"}))
+    sc = Scenario.from_dict(build_scenario(spec))
+    assert sc.physics == PhysicsSettings.preset_named(
+        "realistic", wind_speed_6m_m_s=5.0, inertia_kg_m2=(0.1, 0.1, 0.2), vector_tilt_limit=False)
+    assert sc.turbulence.w20_knots == 30.0
+    assert Scenario.from_dict(build_scenario(parse_spec(_spec(physics="realistic")))).physics.realistic
+
+
+def test_paper_default_keeps_the_scenario_as_before() -> None:
+    scenario = build_scenario(parse_spec(_spec()))
+    assert "physics" not in scenario
+    assert scenario == build_scenario(parse_spec(_spec(physics="paper")))
+
+
+@pytest.mark.parametrize(("physics", "field"), [
+    ({"preset": "realistic", "settings": {"idle_rpm": 99999}}, "physics.settings.idle_rpm"),
+    ({"preset": "realistic", "settings": {"motor_time_constant_s": 0}},
+     "physics.settings.motor_time_constant_s"),
+    ({"preset": "realistic", "settings": {"drag_area_m2": [0.1, 0.1, -1]}},
+     "physics.settings.drag_area_m2.2"),
+    ({"preset": "realistic", "settings": {"no_such_part": 1}}, "physics.settings.no_such_part"),
+    ({"preset": "paper", "settings": {"wind_speed_6m_m_s": 5}}, "physics.settings.wind_speed_6m_m_s"),
+])
+def test_bad_parts_name_their_field(physics: dict, field: str) -> None:
+    with pytest.raises(FieldError) as exc:
+        build_scenario(parse_spec(_spec(physics=physics)))
+    assert exc.value.field == field
+
+
+def test_unknown_preset_and_intensity_conflict() -> None:
+    with pytest.raises(FieldError) as exc:
+        parse_spec(_spec(physics="toy"))
+    assert exc.value.field.startswith("physics")
+    with pytest.raises(FieldError) as exc:
+        build_scenario(parse_spec(_spec(turbulence={"intensity": "severe", "settings": {"w20_knots": 3}})))
+    assert exc.value.field == "turbulence.intensity"
+
+
+def test_cli_evaluate_realistic_json(capsys: pytest.CaptureFixture[str]) -> None:
+    rc = main(["evaluate", "--gains", "manual", "--mission", "unseen_test", "--physics", "realistic",
+               "--physics-settings", '{"wind_speed_6m_m_s": 3}', "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["physics"] == "realistic" and out["abort_reason"] == "attitude_divergence"
+    assert set(out["indicators"]) == {"rpm_saturated_fraction", "tilt_limited_fraction", "min_altitude_m",
+                                      "mean_shaft_power_w"}
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--physics", "realistic", "--physics-settings", '{"idle_rpm": -3}'], "--physics-settings: idle_rpm"),
+    (["--physics-settings", '{"idle_rpm": 700}'], "--physics-settings: idle_rpm"),
+    (["--physics", "toy"], "--physics"),
+])
+def test_cli_physics_errors_are_one_line(argv: list[str], message: str,
+                                         capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["evaluate", *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err
