@@ -228,7 +228,7 @@ def advance_real(x: np.ndarray, hr: np.ndarray, vp: np.ndarray, rp: np.ndarray, 
 
 @njit
 def mean_wind(z: float, rp: np.ndarray, wind: np.ndarray) -> None:
-    """Add the mean wind at height ``z`` [m] to ``wind[3]``: log profile from the 6 m speed (held below 1 m)."""
+    """Add the mean wind at height ``z`` [m] to ``wind[3]``: log profile from 6 m (held below 1 m)."""
     v6 = rp[RP_WIND_6M]
     if v6 <= 0.0:
         return

@@ -605,7 +605,8 @@ $("#rp-go").addEventListener("click", async () => {
   const fail = (msg) => { status.textContent = msg; status.className = "error-inline"; };
   try {
     let ev = await api(`/controllers/${$("#rp-controller").value}/evaluations`, {
-      method: "POST", body: { mission: $("#rp-mission").value, turbulence: { enabled: $("#rp-turb").checked } },
+      method: "POST", body: { mission: $("#rp-mission").value, turbulence: { enabled: $("#rp-turb").checked },
+                              physics: $("#rp-physics").value },
     });
     const t0 = Date.now();
     while (ev.status === "queued" || ev.status === "running") {

@@ -216,6 +216,7 @@ def test_every_view_draws_its_data_in_chromium(  # type: ignore[no-untyped-def]
             page.goto(f"{base}/dashboard#/replay")
             page.wait_for_function("document.querySelectorAll('#rp-controller option').length > 0")
             page.select_option("#rp-mission", "training_composite")
+            page.select_option("#rp-physics", "realistic")  # the realistic preset flies the replay
             page.click("#rp-go")
             for div in ("plot-trajectory", "plot-attitude", "plot-power", "plot-swl"):
                 _wait_drawn(page, div)
