@@ -75,7 +75,7 @@ def mean_costs(gains: np.ndarray, preset: str, cond: Conditions) -> np.ndarray:
     return total / len(cond.missions)
 
 
-def spearman(a: Sequence[float], b: Sequence[float]) -> float:
+def spearman(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> float:
     """Spearman's rank correlation of two equally long samples (average ranks for ties)."""
     from scipy.stats import spearmanr
 
