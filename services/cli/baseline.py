@@ -57,24 +57,25 @@ def handler(args: argparse.Namespace) -> int:
     from sim.gains import named_gains
     from sim.params import Scenario
 
-    if args.save and (args.hold != "tuned" or args.bisections != 10 or args.physics != "paper"):
+    physics = args.physics or "paper"
+    if args.save and (args.hold != "tuned" or args.bisections != 10 or physics != "paper"):
         raise CliError(
             "--save stores the default procedure only (--hold tuned, --bisections 10, --physics paper)"
         )
     store = open_database(settings_for(args).database_url, create_if_blank=True) if args.save else None
     try:
-        scenario = Scenario.default(mission=args.mission, physics=args.physics)
+        scenario = Scenario.default(mission=args.mission, physics=physics)
     except (ValueError, KeyError) as exc:
         raise CliError(f"--mission: {exc}") from None
     try:
-        result = ziegler_nichols(hold=args.hold, bisections=args.bisections, physics=args.physics)
+        result = ziegler_nichols(hold=args.hold, bisections=args.bisections, physics=physics)
     except RuntimeError as exc:
         raise CliError(str(exc)) from None
     manual = named_gains("manual")
     zn_ev, man_ev = evaluate(np.stack([result.gains, manual]), scenario, [0, 0])
     out = result.to_dict()
     out["mission"] = args.mission
-    out["physics"] = args.physics
+    out["physics"] = physics
     out["cost"] = {"ziegler_nichols": zn_ev.cost, "manual": man_ev.cost}
     out["abort_reason"] = {"ziegler_nichols": zn_ev.abort_reason, "manual": man_ev.abort_reason}
     out["terms"] = {"ziegler_nichols": zn_ev.terms, "manual": man_ev.terms}
