@@ -125,12 +125,43 @@ def _shift(trig: np.ndarray, i: int, a0: float, a1: float, out: np.ndarray) -> N
         out[2 * i + 1] = math.cos(a1)
 
 
-@njit
-def _stage(x: np.ndarray, trig: np.ndarray, xs: np.ndarray, ts: np.ndarray, u: np.ndarray, vp: np.ndarray,
-           k: np.ndarray) -> None:
+@njit(inline="always")
+def shift_euler(x: np.ndarray, trig: np.ndarray, xs: np.ndarray, ts: np.ndarray) -> None:
+    """sin/cos of the stage state's Euler angles ``xs`` into ``ts[6]``, from those of ``x`` in ``trig``."""
     _shift(trig, 0, x[ROLL], xs[ROLL], ts)
     _shift(trig, 1, x[PITCH], xs[PITCH], ts)
     _shift(trig, 2, x[YAW], xs[YAW], ts)
+
+
+@njit(inline="always")
+def stage_state(xs: np.ndarray, x: np.ndarray, a: float, k: np.ndarray, n: int) -> None:
+    """An RK4 stage's state ``xs[:n] = x + a k`` (a = h/2 or h; ``n`` a constant, so loops unroll)."""
+    for i in range(n):
+        xs[i] = x[i] + a * k[i]
+
+
+@njit(inline="always")
+def rk4_combine(x: np.ndarray, trig: np.ndarray, work: np.ndarray, h: float, n: int) -> None:
+    """Finish an RK4 step (Eq. C.5): ``x[:n] += h/6 (k1 + 2 k2 + 2 k3 + k4)`` from ``work``, and its trig."""
+    k1 = work[0]
+    k2 = work[1]
+    k3 = work[2]
+    k4 = work[3]
+    xs = work[4]
+    ts = work[5]
+    for i in range(n):
+        xs[i] = x[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    shift_euler(x, trig, xs, ts)
+    for i in range(n):
+        x[i] = xs[i]
+    for i in range(6):
+        trig[i] = ts[i]
+
+
+@njit
+def _stage(x: np.ndarray, trig: np.ndarray, xs: np.ndarray, ts: np.ndarray, u: np.ndarray, vp: np.ndarray,
+           k: np.ndarray) -> None:
+    shift_euler(x, trig, xs, ts)
     rhs_trig(xs, ts[0], ts[1], ts[2], ts[3], ts[4], ts[5], u, vp, k)
 
 
@@ -152,24 +183,13 @@ def rk4_step_trig(x: np.ndarray, trig: np.ndarray, u: np.ndarray, vp: np.ndarray
     xs = work[4]
     ts = work[5]
     rhs_trig(x, trig[0], trig[1], trig[2], trig[3], trig[4], trig[5], u, vp, k1)
-    for i in range(N_STATE):
-        xs[i] = x[i] + 0.5 * h * k1[i]
+    stage_state(xs, x, 0.5 * h, k1, N_STATE)
     _stage(x, trig, xs, ts, u, vp, k2)
-    for i in range(N_STATE):
-        xs[i] = x[i] + 0.5 * h * k2[i]
+    stage_state(xs, x, 0.5 * h, k2, N_STATE)
     _stage(x, trig, xs, ts, u, vp, k3)
-    for i in range(N_STATE):
-        xs[i] = x[i] + h * k3[i]
+    stage_state(xs, x, h, k3, N_STATE)
     _stage(x, trig, xs, ts, u, vp, k4)
-    for i in range(N_STATE):
-        xs[i] = x[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    _shift(trig, 0, x[ROLL], xs[ROLL], ts)
-    _shift(trig, 1, x[PITCH], xs[PITCH], ts)
-    _shift(trig, 2, x[YAW], xs[YAW], ts)
-    for i in range(N_STATE):
-        x[i] = xs[i]
-    for i in range(6):
-        trig[i] = ts[i]
+    rk4_combine(x, trig, work, h, N_STATE)
 
 
 @njit

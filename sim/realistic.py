@@ -67,7 +67,7 @@ from sim._layout import (
     Y,
     Z,
 )
-from sim.dynamics import _shift, _trig_of
+from sim.dynamics import _trig_of, rk4_combine, shift_euler, stage_state
 from sim.interp import wrap_angle
 
 #: Rows of the scratch array ``work[WORK_ROWS_REAL, 16]``: k1..k4, stage state, stage trig, trig.
@@ -159,9 +159,7 @@ def rhs_real(x: np.ndarray, sphi: float, cphi: float, sth: float, cth: float, sp
 @njit
 def _stage(x: np.ndarray, trig: np.ndarray, xs: np.ndarray, ts: np.ndarray, hr: np.ndarray, vp: np.ndarray,
            rp: np.ndarray, k: np.ndarray) -> None:
-    _shift(trig, 0, x[ROLL], xs[ROLL], ts)
-    _shift(trig, 1, x[PITCH], xs[PITCH], ts)
-    _shift(trig, 2, x[YAW], xs[YAW], ts)
+    shift_euler(x, trig, xs, ts)
     rhs_real(xs, ts[0], ts[1], ts[2], ts[3], ts[4], ts[5], hr, vp, rp, k)
 
 
@@ -176,24 +174,13 @@ def rk4_real(x: np.ndarray, trig: np.ndarray, hr: np.ndarray, vp: np.ndarray, rp
     xs = work[4]
     ts = work[5]
     rhs_real(x, trig[0], trig[1], trig[2], trig[3], trig[4], trig[5], hr, vp, rp, k1)
-    for i in range(N_XR):
-        xs[i] = x[i] + 0.5 * h * k1[i]
+    stage_state(xs, x, 0.5 * h, k1, N_XR)
     _stage(x, trig, xs, ts, hr, vp, rp, k2)
-    for i in range(N_XR):
-        xs[i] = x[i] + 0.5 * h * k2[i]
+    stage_state(xs, x, 0.5 * h, k2, N_XR)
     _stage(x, trig, xs, ts, hr, vp, rp, k3)
-    for i in range(N_XR):
-        xs[i] = x[i] + h * k3[i]
+    stage_state(xs, x, h, k3, N_XR)
     _stage(x, trig, xs, ts, hr, vp, rp, k4)
-    for i in range(N_XR):
-        xs[i] = x[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    _shift(trig, 0, x[ROLL], xs[ROLL], ts)
-    _shift(trig, 1, x[PITCH], xs[PITCH], ts)
-    _shift(trig, 2, x[YAW], xs[YAW], ts)
-    for i in range(N_XR):
-        x[i] = xs[i]
-    for i in range(6):
-        trig[i] = ts[i]
+    rk4_combine(x, trig, work, h, N_XR)
 
 
 @njit
