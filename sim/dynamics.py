@@ -61,6 +61,20 @@ from sim.interp import wrap_angle
 WORK_ROWS = 7
 
 
+@njit(inline="always")
+def kinematics(x: np.ndarray, sphi: float, cphi: float, sth: float, dx: np.ndarray, inv_cth: float) -> None:
+    """Position and Euler-angle rates into ``dx``: r' = v, (roll, pitch, yaw)' = W(roll, pitch) omega."""
+    dx[X] = x[VX]
+    dx[Y] = x[VY]
+    dx[Z] = x[VZ]
+    q = x[Q]
+    r = x[R]
+    sq_cr = sphi * q + cphi * r
+    dx[ROLL] = x[P] + sq_cr * sth * inv_cth
+    dx[PITCH] = cphi * q - sphi * r
+    dx[YAW] = sq_cr * inv_cth
+
+
 @njit
 def rhs_trig(x: np.ndarray, sphi: float, cphi: float, sth: float, cth: float, spsi: float, cpsi: float,
              u: np.ndarray, vp: np.ndarray, dx: np.ndarray) -> None:
@@ -74,18 +88,10 @@ def rhs_trig(x: np.ndarray, sphi: float, cphi: float, sth: float, cth: float, sp
     bzx = cpsi * sth * cphi + spsi * sphi
     bzy = spsi * sth * cphi - cpsi * sphi
     bzz = cth * cphi
-    dx[X] = x[VX]
-    dx[Y] = x[VY]
-    dx[Z] = x[VZ]
+    kinematics(x, sphi, cphi, sth, dx, 1.0 / cth)
     dx[VX] = (thrust * bzx - vp[VP_CDX] * (x[VX] - u[U_WX])) * inv_m
     dx[VY] = (thrust * bzy - vp[VP_CDY] * (x[VY] - u[U_WY])) * inv_m
     dx[VZ] = (thrust * bzz - vp[VP_CDZ] * (x[VZ] - u[U_WZ])) * inv_m - vp[VP_G]
-    # Euler kinematics: [roll', pitch', yaw'] = W(roll, pitch) [p, q, r]
-    inv_cth = 1.0 / cth
-    sq_cr = sphi * q + cphi * r
-    dx[ROLL] = p + sq_cr * sth * inv_cth
-    dx[PITCH] = cphi * q - sphi * r
-    dx[YAW] = sq_cr * inv_cth
     ix = vp[VP_IX]
     iy = vp[VP_IY]
     iz = vp[VP_IZ]

@@ -63,11 +63,9 @@ from sim._layout import (
     P,
     Q,
     R,
-    X,
-    Y,
     Z,
 )
-from sim.dynamics import _trig_of, rk4_combine, shift_euler, stage_state
+from sim.dynamics import _trig_of, kinematics, rk4_combine, shift_euler, stage_state
 from sim.interp import wrap_angle
 
 #: Rows of the scratch array ``work[WORK_ROWS_REAL, 16]``: k1..k4, stage state, stage trig, trig.
@@ -136,17 +134,10 @@ def rhs_real(x: np.ndarray, sphi: float, cphi: float, sth: float, cth: float, sp
     vry = x[VY] - hr[H_WIND + 1]
     vrz = x[VZ] - hr[H_WIND + 2]
     vr = math.sqrt(vrx * vrx + vry * vry + vrz * vrz)
-    dx[X] = x[VX]
-    dx[Y] = x[VY]
-    dx[Z] = x[VZ]
+    kinematics(x, sphi, cphi, sth, dx, 1.0 / cth)
     dx[VX] = (thrust * bzx - rp[RP_KDRAG_X] * vr * vrx) * inv_m
     dx[VY] = (thrust * bzy - rp[RP_KDRAG_Y] * vr * vry) * inv_m
     dx[VZ] = (thrust * bzz - rp[RP_KDRAG_Z] * vr * vrz) * inv_m - vp[VP_G]
-    inv_cth = 1.0 / cth
-    sq_cr = sphi * q + cphi * r
-    dx[ROLL] = p + sq_cr * sth * inv_cth
-    dx[PITCH] = cphi * q - sphi * r
-    dx[YAW] = sq_cr * inv_cth
     ix = rp[RP_IX]
     iy = rp[RP_IY]
     iz = rp[RP_IZ]
