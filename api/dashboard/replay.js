@@ -230,7 +230,7 @@ async function fly() {
   status.className = "muted";
   const fail = (msg) => { status.textContent = msg; status.className = "error-inline"; };
   try {
-    const body = { mission: $("#rp-mission").value, turbulence: { enabled: $("#rp-turb").checked } };
+    const body = { mission: $("#rp-mission").value, turbulence: { enabled: $("#rp-turb").checked }, physics: $("#rp-physics").value };
     let evs = await Promise.all(ids.map((id) => api(`/controllers/${id}/evaluations`, { method: "POST", body })));
     const t0 = Date.now();
     while (evs.some((ev) => ev.status === "queued" || ev.status === "running")) {
