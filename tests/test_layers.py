@@ -3,7 +3,7 @@
 `shared/docs/architecture.md` ("Layers and who may import whom" and its Amendments):
 
 - `hushtune` (the shared names and errors) imports nothing of ours;
-- `sim` imports numpy, numba, scipy, the standard library and `hushtune` (torch only in `*/train.py`);
+- `sim` imports numpy, numba, scipy, threadpoolctl, the standard library and `hushtune` (torch only in `*/train.py`);
 - `services/optimizers` never imports sim, the store, the queue or HTTP;
 - `worker` imports `sim` (and `hushtune`) only, of ours: workers hold no database credentials;
 - `api` imports `services` and `hushtune` only, of ours, and no SQLAlchemy: it translates;
@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("hushtune", "sim", "services", "worker", "api", "migrations")
 OURS = ("hushtune", "sim", "services", "worker", "api", "migrations", "tests", "benchmarks")
 STDLIB = frozenset(sys.stdlib_module_names)
-SIM_THIRD_PARTY = ("numpy", "numba", "scipy")
+SIM_THIRD_PARTY = ("numpy", "numba", "scipy", "threadpoolctl")  # threadpoolctl: same BLAS bits in any process
 QUEUE = ("celery", "redis", "kombu", "worker", "services.executors")
 HTTP = ("fastapi", "starlette", "httpx", "requests", "uvicorn", "urllib.request", "http", "api")
 
