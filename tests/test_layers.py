@@ -3,7 +3,8 @@
 `shared/docs/architecture.md` ("Layers and who may import whom" and its Amendments):
 
 - `hushtune` (the shared names and errors) imports nothing of ours;
-- `sim` imports numpy, numba, scipy, threadpoolctl, the standard library and `hushtune` (torch only in `*/train.py`);
+- `sim` imports numpy, numba, scipy, threadpoolctl, the standard library and `hushtune` (torch only
+  in `*/train.py`);
 - `services/optimizers` never imports sim, the store, the queue or HTTP;
 - `worker` imports `sim` (and `hushtune`) only, of ours: workers hold no database credentials;
 - `api` imports `services` and `hushtune` only, of ours, and no SQLAlchemy: it translates;
