@@ -205,9 +205,13 @@ async function drawBest(bestAnswer) {
     const el = $("#plot-decomposition");
     el.replaceChildren(); el.data = []; el._barSpec = null;
     body.replaceChildren();
-    const td = text("td", err.status === 404 ? "no best trial yet" : err.message, "muted");
+    // 404: no such trial yet; 409: the study has no complete trial yet (a new or all-failed study).
+    const none = err.status === 404 || err.status === 409;
+    const td = text("td", none ? "no complete trial yet: the best and its gains appear with the first one" : err.message, "muted");
     td.colSpan = 4;
     body.append(row([td]));
+    // Never leave another study's gains on show under this one's header.
+    $("#gains-panel").hidden = true;
   }
 }
 
@@ -215,6 +219,7 @@ async function drawBest(bestAnswer) {
 const gainsShown = { of: "", gains: null, file: "" };
 function showGains(gains, of, file) {
   gainsShown.gains = gains; gainsShown.of = of; gainsShown.file = file;
+  $("#gains-panel").hidden = false;
   $("#gains-of").textContent = of;
   const body = $("#gains-table tbody"); body.replaceChildren();
   Object.entries(gains).forEach(([name, v], i) => {

@@ -177,6 +177,11 @@ def test_compare_edf_campaigns_form_and_notes_in_chromium(  # type: ignore[no-un
         page.wait_for_function(
             "document.querySelector('#study-note textarea').value.startsWith('from the form')"
         )
+        # No complete trial yet: said in words, and study b's gains are not left on show.
+        page.wait_for_function(
+            "document.querySelector('#best-table').textContent.includes('no complete trial yet')"
+        )
+        assert page.is_hidden("#gains-panel")
         shots.take("study-note")
 
         # --- A campaign not made by reproduce: its live summary, and why there are no paper tables.
