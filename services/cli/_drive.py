@@ -11,6 +11,26 @@ from collections.abc import Callable
 from typing import Any
 
 
+def foreground_scheduler(store: Any, executor: Any, settings: Any, on_progress: Any = None) -> Any:
+    """The scheduler a foreground command drives its studies with.
+
+    A short lease (at most 10 s), so a study left by a killed command is taken up again soon, and
+    ``pause_on_stop``: a signal pauses the study (the same command resumes it) instead of leaving it running.
+    """
+    from services.studies.scheduler import Scheduler
+
+    return Scheduler(
+        store,
+        executor,
+        lease_ttl_s=min(settings.lease_ttl_s, 10.0),
+        batch_deadline_s=settings.batch_deadline_s,
+        max_attempts=settings.max_attempts,
+        chunk_size=settings.chunk_size,
+        on_progress=on_progress,
+        pause_on_stop=True,
+    )
+
+
 class ProgressBar:
     """A one-line progress display: evaluations, best cost, evaluations/s, failures (tqdm on stderr)."""
 

@@ -35,7 +35,7 @@ from typing import Any
 
 from services.cli import CliError, _args
 from services.cli._common import add_db_argument, open_database, settings_for
-from services.cli._drive import ProgressBar, drive_until_done
+from services.cli._drive import ProgressBar, drive_until_done, foreground_scheduler
 from services.cli._signals import Shutdown, add_grace_argument, grace_seconds
 
 PAPER_ALGORITHMS = ("gwo", "pso", "ga", "bo", "sac", "td3")
@@ -335,7 +335,6 @@ def handle(args: argparse.Namespace) -> int:
     from services.store import queries
     from services.studies import campaigns
     from services.studies.paper_tables import build_tables, format_tables
-    from services.studies.scheduler import Scheduler
 
     config = config_of(args)
     name = campaign_name(config, args.quick)
@@ -362,15 +361,7 @@ def handle(args: argparse.Namespace) -> int:
     if unfinished:
         stored = None
         executor = make_executor(settings, workers=args.workers)
-        scheduler = Scheduler(
-            store,
-            executor,
-            lease_ttl_s=min(settings.lease_ttl_s, 10.0),
-            batch_deadline_s=settings.batch_deadline_s,
-            max_attempts=settings.max_attempts,
-            chunk_size=settings.chunk_size,
-            pause_on_stop=True,
-        )
+        scheduler = foreground_scheduler(store, executor, settings)
         shutdown = Shutdown(grace, scheduler.stop, on_force=getattr(executor, "kill", None)).install()
         try:
             finished = _drive_all(

@@ -29,7 +29,7 @@ from services.cli._common import (
     settings_for,
     status_text,
 )
-from services.cli._drive import ProgressBar, drive_until_done
+from services.cli._drive import ProgressBar, drive_until_done, foreground_scheduler
 from services.cli._scenario import add_scenario_arguments, scenario_fields
 from services.cli._signals import Shutdown, add_grace_argument, grace_seconds
 from services.gains import named
@@ -181,7 +181,7 @@ def handle(args: argparse.Namespace) -> int:
     from services.catalog import prepare_warm_starts
     from services.executors import make_executor
     from services.store import StoreError
-    from services.studies.scheduler import Driven, Scheduler
+    from services.studies.scheduler import Driven
     from services.studies.service import create_study, find_resumable, resume_study
 
     if args.resume is not None:
@@ -218,16 +218,7 @@ def handle(args: argparse.Namespace) -> int:
     announce_compile(settings)
     executor = make_executor(settings, workers=args.workers)
     bar = ProgressBar(total, enabled=not (args.json or args.no_progress))
-    scheduler = Scheduler(
-        store,
-        executor,
-        lease_ttl_s=min(settings.lease_ttl_s, 10.0),
-        batch_deadline_s=settings.batch_deadline_s,
-        max_attempts=settings.max_attempts,
-        chunk_size=settings.chunk_size,
-        on_progress=bar.update,
-        pause_on_stop=True,
-    )
+    scheduler = foreground_scheduler(store, executor, settings, on_progress=bar.update)
     shutdown = Shutdown(grace, scheduler.stop, on_force=getattr(executor, "kill", None)).install()
 
     def on_wait() -> None:
