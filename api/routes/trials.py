@@ -87,7 +87,14 @@ def list_trials(
         if count is None:
             raise NotFound(f"study {study_id} not found")
         rows = queries.list_trials(
-            session, study_id, fields=selected, sort=sort, filters=filters, limit=limit, offset=offset
+            session,
+            study_id,
+            fields=selected,
+            sort=sort,
+            filters=filters,
+            limit=limit,
+            offset=offset,
+            total=count,
         )
     return TrialsPublic(
         data=[trial_row(r, selected) for r in rows],

@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 from sqlalchemy import ColumnElement, func, literal_column, or_, select, text
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, aliased
 
 from hushtune.limits import INT32_MAX as MAX_ROW_ID
 from hushtune.names import (
@@ -279,8 +279,8 @@ class TrialFilter:
     cost_max: float | None = None
     reason: str | None = None
 
-    def conditions(self) -> list[ColumnElement[bool]]:
-        """The WHERE conditions (besides the study) of this filter."""
+    def conditions(self, study_id: int) -> list[ColumnElement[bool]]:
+        """The WHERE conditions (besides the study) of this filter on the trials of ``study_id``."""
         out: list[ColumnElement[bool]] = []
         if self.status is not None:
             out.append(status_in(self.status))
@@ -292,7 +292,19 @@ class TrialFilter:
             out.append(Trial.cost <= self.cost_max)
         if self.reason:
             named, error = self.reason_parts()
-            out.append(or_(named, error) if named is not None else error)
+            if named is None:
+                out.append(error)
+            else:
+                # NOTE: the error text is in no index; tested inline, it turns every sorted page
+                # into a heap fetch per trial of the study (~90 ms at 100,000). As a set of numbers
+                # (failed trials only, a handful) the page stays an index-only scan (~15 ms).
+                failed = aliased(Trial)
+                matching = select(failed.number).where(
+                    failed.study_id == study_id,
+                    failed.status.in_([literal_column(f"'{TrialStatus.FAILED}'")]),
+                    func.lower(failed.error).contains(self.reason.lower(), autoescape=True),
+                )
+                out.append(or_(named, Trial.number.in_(matching)))
         return out
 
     def reason_parts(self) -> tuple[ColumnElement[bool] | None, ColumnElement[bool]]:
@@ -337,10 +349,10 @@ def count_matching(session: Session, study_id: int, filters: TrialFilter) -> int
         )
 
     if not filters.reason:
-        return count(*filters.conditions())
+        return count(*filters.conditions(study_id))
     # Reason matches = named abort reasons + failed errors not among them: two counts on indexes
     # (an OR of the two would read every row it matches to test the error text).
-    rest = replace(filters, reason=None).conditions()
+    rest = replace(filters, reason=None).conditions(study_id)
     named, error = filters.reason_parts()
     if named is None:
         return count(*rest, error)
@@ -356,7 +368,14 @@ def _sort_parts(sort: str) -> tuple[Any, bool]:
 
 
 def page_numbers(
-    session: Session, study_id: int, *, sort: str, filters: TrialFilter, limit: int, offset: int
+    session: Session,
+    study_id: int,
+    *,
+    sort: str,
+    filters: TrialFilter,
+    limit: int,
+    offset: int,
+    total: int | None = None,
 ) -> list[int]:
     """The numbers of one sorted page of a study's trials, read from the sort column's index.
 
@@ -364,28 +383,48 @@ def page_numbers(
     trials without a value (unfinished, or failed for a term) come last, by number. The two parts
     are two index range scans, so no query sorts the study (PostgreSQL cannot read a ``DESC NULLS
     LAST`` order backwards off an ascending index, and SQLite puts NULLs first).
+
+    Args:
+        total: the number of trials matching ``filters``, when the caller has counted them. A page
+            in the back half is then read from the far end of the index (and reversed), so no page
+            skips more than half the study's index entries: the deepest page of 100,000 trials
+            costs what the middle one does.
     """
     col, desc = _sort_parts(sort)
-    base = [Trial.study_id == study_id, *filters.conditions()]
+    base = [Trial.study_id == study_id, *filters.conditions(study_id)]
     order = (col.desc(), Trial.number.desc()) if desc else (col.asc(), Trial.number.asc())
+    nullable = col is not Trial.number and col is not Trial.status
 
     def numbers(where: Sequence[ColumnElement[bool]], by: Sequence[Any], lim: int, off: int) -> list[int]:
+        if lim <= 0:
+            return []
         stmt = select(Trial.number).where(*where).order_by(*by).limit(lim).offset(off)
         return [int(n) for n in session.scalars(stmt)]
 
-    if col is Trial.number or col is Trial.status:  # never NULL
+    def count_where(cond: ColumnElement[bool]) -> int:
+        return int(session.scalar(select(func.count()).select_from(Trial).where(*base, cond)) or 0)
+
+    if total is not None and total >= offset > total // 2:
+        # The same page counted from the end: the order reversed is (number descending) for the
+        # trials without a value, then the valued ones in the opposite direction.
+        n = min(limit, total - offset)
+        back = total - offset - n
+        reverse = (col.asc(), Trial.number.asc()) if desc else (col.desc(), Trial.number.desc())
+        if not nullable:
+            return numbers(base, reverse, n, back)[::-1]
+        # Counting the few trials without a value reads only their index entries.
+        n_none = count_where(col.is_(None))
+        unvalued = numbers([*base, col.is_(None)], (Trial.number.desc(),), min(n, n_none - back), back)
+        valued = numbers([*base, col.is_not(None)], reverse, n - len(unvalued), max(0, back - n_none))
+        return (unvalued + valued)[::-1]
+    if not nullable:
         return numbers(base, order, limit, offset)
     valued = numbers([*base, col.is_not(None)], order, limit, offset)
     if len(valued) == limit:
         return valued
-    if valued:
-        n_valued = offset + len(valued)
-    else:
-        n_valued = int(
-            session.scalar(select(func.count()).select_from(Trial).where(*base, col.is_not(None))) or 0
-        )
+    n_before = offset + len(valued) if valued else count_where(col.is_not(None))
     rest = numbers(
-        [*base, col.is_(None)], (Trial.number.asc(),), limit - len(valued), max(0, offset - n_valued)
+        [*base, col.is_(None)], (Trial.number.asc(),), limit - len(valued), max(0, offset - n_before)
     )
     return valued + rest
 
@@ -399,6 +438,7 @@ def list_trials(
     filters: TrialFilter | None = None,
     limit: int = 100,
     offset: int = 0,
+    total: int | None = None,
 ) -> list[ResultRow]:
     """A page of a study's trials holding only the columns ``fields`` need (and the number).
 
@@ -409,9 +449,16 @@ def list_trials(
         fields: keys of ``TRIAL_FIELD_COLUMNS``.
         sort: one of ``TRIAL_SORT_KEYS``; trials without a value sort last.
         filters: which trials (default: all).
+        total: how many trials match ``filters``, if counted (see ``page_numbers``).
     """
     nums = page_numbers(
-        session, study_id, sort=sort, filters=filters or TrialFilter(), limit=limit, offset=offset
+        session,
+        study_id,
+        sort=sort,
+        filters=filters or TrialFilter(),
+        limit=limit,
+        offset=offset,
+        total=total,
     )
     if not nums:
         return []
@@ -438,7 +485,7 @@ def iter_trials(
     export of 100,000 trials is one consistent snapshot and never held in memory whole.
     """
     col, desc = _sort_parts(sort)
-    base = [Trial.study_id == study_id, *(filters or TrialFilter()).conditions()]
+    base = [Trial.study_id == study_id, *(filters or TrialFilter()).conditions(study_id)]
     names = sorted({"number", *(c for f in fields for c in TRIAL_FIELD_COLUMNS[f])})
     cols = [getattr(Trial, c) for c in names]
     order = (col.desc(), Trial.number.desc()) if desc else (col.asc(), Trial.number.asc())

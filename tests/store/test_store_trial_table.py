@@ -77,6 +77,16 @@ def test_every_sort_key_pages_like_the_reference(store: Store) -> None:
                 for r in queries.list_trials(s, sid, fields=("number",), sort=sort, limit=37, offset=off)
             ]
             assert pages == want, sort
+            # Given the count, back-half pages are read from the far end of the index: same rows.
+            for limit in (37, 50, 230):
+                counted = [
+                    r.number
+                    for off in range(0, 240, limit)
+                    for r in queries.list_trials(
+                        s, sid, fields=("number",), sort=sort, limit=limit, offset=off, total=len(rows)
+                    )
+                ]
+                assert counted == want, (sort, limit)
             streamed = [
                 r.number for r in queries.iter_trials(s, sid, fields=("number",), sort=sort, chunk=16)
             ]
@@ -121,6 +131,22 @@ def test_filters_and_their_counts(store: Store) -> None:
                     )
                 ]
                 assert got == _reference(rows, sort, keep), (filt, sort)
+                want = _reference(rows, sort, keep)
+                paged = [
+                    r.number
+                    for off in range(0, len(want) + 7, 7)
+                    for r in queries.list_trials(
+                        s,
+                        sid,
+                        fields=("number",),
+                        sort=sort,
+                        filters=filt,
+                        limit=7,
+                        offset=off,
+                        total=len(want),
+                    )
+                ]
+                assert paged == want, ("counted pages", filt, sort)
             assert queries.count_matching(s, sid, filt) == len(_reference(rows, "number", keep)), filt
         assert queries.count_matching(s, sid, TrialFilter()) == 300
         assert queries.count_matching(s, sid + 99, TrialFilter(aborted=True)) is None
