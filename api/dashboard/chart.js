@@ -24,6 +24,7 @@ export function niceTicks(lo, hi, want = 6) {
 function frame(el, title, legend) {
   el.classList.add("svg-chart");
   el.replaceChildren();
+  el.classList.remove("empty");
   const head = document.createElement("div");
   head.className = "chart-title gtitle";
   head.textContent = title;

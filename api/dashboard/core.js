@@ -23,8 +23,22 @@ export function loadPlotly() {
   return plotlyLoad;
 }
 export const plotlyReady = { then: (ok, fail) => loadPlotly().then(ok, fail) };
-export async function react(id, data, lay, config) { await loadPlotly(); return Plotly.react(id, data, lay, config); }
+export async function react(id, data, lay, config) {
+  await loadPlotly();
+  const el = typeof id === "string" ? document.getElementById(id) : id;
+  el.classList.remove("empty");
+  el.querySelectorAll(":scope > .plot-empty").forEach((n) => n.remove());
+  return Plotly.react(el, data, lay, config);
+}
 export function purge(id) { if (window.Plotly) Plotly.purge(id); }
+// A chart box with nothing to draw yet says so in words instead of standing empty.
+export function emptyPlot(id, message) {
+  const el = typeof id === "string" ? document.getElementById(id) : id;
+  purge(el);
+  el.replaceChildren(text("p", message, "muted plot-empty"));
+  el.classList.add("empty");
+  el.data = []; el._barSpec = null; el._spec = null;
+}
 
 export function $(sel) { return document.querySelector(sel); }
 export function fmt(v, digits = 2) {
@@ -158,11 +172,15 @@ export function showView(view) {
   }));
 }
 export function setRoute(hash) { if (location.hash !== hash) history.pushState(null, "", hash); }
+// The URL follows a view's settings (a table's sort, filters and page) without a history entry each.
+export function replaceRoute(hash) { if (location.hash !== hash) history.replaceState(null, "", hash); }
+// "#/NAME/part/part?key=value": route(parts, params) gets the parts after NAME and the query.
 export async function applyRoute() {
-  const parts = location.hash.replace(/^#\/?/, "").split("/").filter(Boolean);
+  const [path, query = ""] = location.hash.replace(/^#\/?/, "").split("?");
+  const parts = path.split("/").filter(Boolean);
   const view = views.has(parts[0]) ? parts[0] : "studies";
   showView(view);
-  await views.get(view).route(parts.slice(1));
+  await views.get(view).route(parts.slice(1), new URLSearchParams(query));
 }
 export function navigate(view) {
   setRoute(views.get(view).href());

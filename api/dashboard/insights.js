@@ -3,7 +3,7 @@
 // (GET /studies/ID/importances: first-order variance shares of the log cost, fANOVA's main
 // effects on the stored trials). Both load when their section scrolls into view, so plotly.js is
 // only fetched and compiled when someone looks at them.
-import { $, PLOT_CONFIG, api, fmt, react, showError, state } from "./core.js";
+import { $, PLOT_CONFIG, api, emptyPlot, fmt, react, showError, state } from "./core.js";
 import { barChart } from "./chart.js";
 import { GAIN_NAMES, gainLabel, LOOPS } from "./gains.js";
 
@@ -19,7 +19,11 @@ async function drawParcoords(id, onCount = null) {
     const page = await api(`/studies/${id}/trials?status=complete&sort=cost&limit=${n}&fields=number,cost,gains`);
     if (ticket !== shown.ticket || id !== state.study) return page.count;
     const rows = page.data.filter((t) => t.gains && typeof t.cost === "number");
-    if (!rows.length) { $("#pc-msg").textContent = "no complete trial yet"; return 0; }
+    if (!rows.length) {
+      $("#pc-msg").textContent = "";
+      emptyPlot("plot-parcoords", "No complete trial yet: the gains of the cheapest trials appear here with the first one.");
+      return 0;
+    }
     if (onCount) onCount(page.count);  // before plotly.js is loaded and compiled for the chart
     const logc = rows.map((t) => Math.log10(Math.max(t.cost, 1e-12)));
     const dims = GAIN_NAMES.map((g) => {
@@ -81,7 +85,10 @@ function maybeDraw() {
   shown.study = id;
   const importances = (complete) => {
     if (complete >= MIN_TRIALS) drawImportances(id);
-    else $("#imp-msg").textContent = `gain importances need at least ${MIN_TRIALS} complete trials (this study has ${complete})`;
+    else {
+      $("#imp-msg").textContent = "";
+      emptyPlot("plot-importances", `Gain importances need at least ${MIN_TRIALS} complete trials (this study has ${complete}).`);
+    }
   };
   drawParcoords(id, importances).then((complete) => { if (!complete) importances(0); });
 }

@@ -3,13 +3,13 @@
 // by chart.js (no wait for plotly.js); only the parallel coordinates load plotly, when scrolled to.
 import {
   $, API, COUNT_TERM, api, costAxis, download, duration, fmt, fmtCount,
-  registerView, row, setRoute, showAuth, showError, state, text, xTitleOf,
+  registerView, replaceRoute, row, setRoute, showAuth, showError, state, text, xTitleOf,
 } from "./core.js";
 import { studyNote } from "./notes.js";
 import { barChart, xyChart } from "./chart.js";
 import { LOOPS, gainUnit } from "./gains.js";
 import { initInsights, showInsights } from "./insights.js";
-import { initTrialTable, load as loadTrialTable, resetTrialTable } from "./trials.js";
+import { applyTableParams, initTrialTable, load as loadTrialTable, resetTrialTable, tableParams } from "./trials.js";
 
 // Which study transitions make sense from which status (the API answers 409 to the others).
 const ACTIONS = {
@@ -79,8 +79,10 @@ function showStudyHeader(s) {
   studyNote(s);
 }
 
-export async function openStudy(id, route = true) {
+// `params`: the trial table's settings from a URL (else a new study's table starts fresh).
+export async function openStudy(id, route = true, params = null) {
   const other = state.study !== id;
+  if (params) applyTableParams(params);
   state.study = id; state.studyStatus = null;
   if (route) setRoute(studyRoute());
   $("#study-detail").hidden = false;
@@ -93,7 +95,7 @@ export async function openStudy(id, route = true) {
     drawConvergence(best), drawBest(best),
   ]);
   if (state.study !== id) return;
-  await (other ? resetTrialTable() : loadTrialTable());
+  await (other && !params ? resetTrialTable() : loadTrialTable());
   showInsights(true);  // the insights below draw once the study's own charts are up (and in view)
   followEvents(id);
 }
@@ -203,10 +205,11 @@ async function drawBest(bestAnswer) {
   } catch (err) {
     if (ticket !== state.drawn.best) return;
     const el = $("#plot-decomposition");
-    el.replaceChildren(); el.data = []; el._barSpec = null;
-    body.replaceChildren();
     // 404: no such trial yet; 409: the study has no complete trial yet (a new or all-failed study).
     const none = err.status === 404 || err.status === 409;
+    el.replaceChildren(text("p", none ? "No complete trial yet: the cost decomposition of the best appears here with the first one." : "The cost decomposition could not be loaded.", "muted plot-empty"));
+    el.classList.add("empty"); el.data = []; el._barSpec = null;
+    body.replaceChildren();
     const td = text("td", none ? "no complete trial yet: the best and its gains appear with the first one" : err.message, "muted");
     td.colSpan = 4;
     body.append(row([td]));
@@ -258,7 +261,7 @@ async function showTrialGains(number) {
   } catch (err) { showError(err.message); }
 }
 $("#gains-best").addEventListener("click", () => drawBest());
-initTrialTable(showTrialGains);
+initTrialTable(showTrialGains, () => { if (!$("#view-studies").hidden && state.study) replaceRoute(studyRoute()); });
 initInsights();
 
 document.querySelectorAll("#study-detail [data-action]").forEach((b) => b.addEventListener("click", async () => {
@@ -298,7 +301,10 @@ async function followEvents(id) {
           const live = name === "end" ? "finished" : "live";
           // An ETA only means something while the study runs (a paused one is not getting closer).
           const eta = ev.status === "running" && ev.eta_seconds != null ? ` · ETA ${duration(ev.eta_seconds)}` : "";
-          $("#live").textContent = `${live}: ${ev.status} · ${ev.evaluations_done}/${ev.max_evaluations ?? "∞"} evaluations · ` +
+          // Evaluations the cache answered (identical gains, deterministic scenario) were not flown.
+          const cached = ev.simulations != null ? ev.evaluations_done - ev.simulations : 0;
+          const flown = cached > 0 ? ` (${ev.simulations} flown, ${cached} from the cache)` : "";
+          $("#live").textContent = `${live}: ${ev.status} · ${ev.evaluations_done}/${ev.max_evaluations ?? "∞"} evaluations${flown} · ` +
             `${fmt(ev.evaluations_per_s)} eval/s${eta} · best ${fmt(ev.best_cost)}`;
           if (ev.status !== state.studyStatus) api(`/studies/${id}`).then(showStudyHeader).catch(() => {});
           // Extend the curve with the latest trials now and then, not only when a new best arrives.
@@ -312,18 +318,21 @@ async function followEvents(id) {
   } catch (err) { if (err.name !== "AbortError") $("#live").textContent = "live updates stopped (stream closed)"; }
 }
 
-// #/studies · #/studies/ID (= #/studies/ID/convergence) · #/studies/ID/wall-time
+// #/studies · #/studies/ID (= #/studies/ID/convergence) · #/studies/ID/wall-time, each with the
+// trial table's settings as a query (?sort=-cost&show=aborted&offset=100...).
 function studyRoute() {
-  return `#/studies/${state.study}/${$("#conv-x").value === "wall_time" ? "wall-time" : "convergence"}`;
+  const q = tableParams().toString();
+  return `#/studies/${state.study}/${$("#conv-x").value === "wall_time" ? "wall-time" : "convergence"}${q ? "?" + q : ""}`;
 }
 registerView("studies", {
   href: () => (state.study ? studyRoute() : "#/studies"),
-  async route(parts) {
+  async route(parts, params) {
     if (!/^\d+$/.test(parts[0] || "")) return;
     const id = Number(parts[0]), x = parts[1] === "wall-time" ? "wall_time" : "evaluations";
     const xChanged = $("#conv-x").value !== x;
     $("#conv-x").value = x;
-    if (state.study !== id) await openStudy(id, false);
-    else if (xChanged) drawConvergence();
+    if (state.study !== id) { await openStudy(id, false, params); return; }
+    if (xChanged) drawConvergence();
+    if (applyTableParams(params)) loadTrialTable();
   },
 });

@@ -18,13 +18,48 @@ const COLUMNS = [
   { key: "elapsed_s", label: "at [s]", num: true, title: "active study time when the trial finished [s]" },
   { key: "evaluation_s", label: "sim [s]", num: true, sortable: false, title: "wall time of the simulation itself [s]" },
 ];
-const FIELDS = "number,status,cost,terms,abort_reason,error,elapsed_s,evaluation_s";
+const FIELDS = "number,status,cost,terms,abort_reason,error,elapsed_s,evaluation_s,cached_from";
 // "Show" choices: a status and/or the aborted flag.
 const SHOW = {
   "": {}, complete: { status: "complete" }, flown: { status: "complete", aborted: "false" },
   aborted: { aborted: "true" }, failed: { status: "failed" }, pending: { status: "pending" }, running: { status: "running" },
 };
-const table = { sort: "number", offset: 0, ticket: 0, onPick: null, count: 0, timer: null };
+const table = { sort: "number", offset: 0, ticket: 0, onPick: null, onState: null, count: 0, timer: null };
+const SORT_KEYS = new Set(COLUMNS.filter((c) => c.sortable !== false).flatMap((c) => [c.key, "-" + c.key]));
+const DEFAULT_LIMIT = "50";
+
+// The table's settings that differ from a fresh table, as URL parameters (so a filtered, sorted
+// page can be linked, bookmarked and reloaded).
+export function tableParams() {
+  const q = new URLSearchParams();
+  const put = (k, v, dflt = "") => { if (v !== dflt) q.set(k, v); };
+  put("show", $("#tt-show").value);
+  put("cost_min", $("#tt-cost-min").value.trim());
+  put("cost_max", $("#tt-cost-max").value.trim());
+  put("reason", $("#tt-reason").value.trim());
+  put("sort", table.sort, "number");
+  put("rows", $("#tt-limit").value, DEFAULT_LIMIT);
+  put("offset", String(table.offset), "0");
+  return q;
+}
+
+// Takes the settings of a URL (anything unknown or malformed falls back to the default); true if
+// the table changed.
+export function applyTableParams(q) {
+  const before = tableParams().toString();
+  const pick = (k, ok, dflt = "") => { const v = (q.get(k) || "").trim(); return v && ok(v) ? v : dflt; };
+  const isNumber = (v) => Number.isFinite(Number(v));
+  $("#tt-show").value = pick("show", (v) => v in SHOW);
+  $("#tt-cost-min").value = pick("cost_min", isNumber);
+  $("#tt-cost-max").value = pick("cost_max", isNumber);
+  $("#tt-reason").value = pick("reason", (v) => v.length <= 200);
+  table.sort = pick("sort", (v) => SORT_KEYS.has(v), "number");
+  $("#tt-limit").value = pick("rows", (v) => [...$("#tt-limit").options].some((o) => o.value === v), DEFAULT_LIMIT);
+  const limit = Number($("#tt-limit").value);
+  table.offset = Number(pick("offset", (v) => /^\d+$/.test(v), "0"));
+  table.offset -= table.offset % limit;
+  return tableParams().toString() !== before;
+}
 
 function query() {
   const q = new URLSearchParams(SHOW[$("#tt-show").value] || {});
@@ -73,7 +108,15 @@ function cell(c, t) {
     if (t.abort_reason) return text("td", "⚠ " + t.abort_reason, "abort");
     return text("td", t.status === "failed" && t.error ? "failed: " + t.error.slice(0, 60) : "–", t.status === "failed" ? "abort" : "muted");
   }
-  if (c.key === "status") return text("td", t.abort_reason ? "aborted" : t.status, "status status-" + (t.abort_reason ? "failed" : t.status));
+  if (c.key === "status") {
+    const td = text("td", t.abort_reason ? "aborted" : t.status, "status status-" + (t.abort_reason ? "failed" : t.status));
+    if (t.cached_from != null) {
+      // A cache hit: the same gains were flown before in this deterministic scenario.
+      td.append(text("span", " ↺ cached", "cached"));
+      td.title = `not flown again: copied from the trial with id ${t.cached_from} (same gains, deterministic scenario)`;
+    }
+    return td;
+  }
   if (c.key === "number") return text("td", String(t.number), "num");
   return text("td", fmt(t[c.key]), "num");
 }
@@ -110,7 +153,8 @@ export async function load() {
       body.append(tr);
     }
     if (!page.data.length) {
-      const td = text("td", page.count ? "past the last page" : "no trial matches these filters", "muted");
+      const filtered = [...tableParams().keys()].some((k) => !["sort", "rows", "offset"].includes(k));
+      const td = text("td", page.count ? "past the last page" : filtered ? "no trial matches these filters" : "no trial yet", "muted");
       td.colSpan = COLUMNS.length;
       const tr = document.createElement("tr"); tr.append(td); body.append(tr);
     }
@@ -122,6 +166,7 @@ export async function load() {
     $("#tt-goto").value = String(at);
     $("#tt-prev").disabled = table.offset === 0;
     $("#tt-next").disabled = page.next_offset === null || page.next_offset === undefined;
+    if (table.onState) table.onState();
   } catch (err) {
     if (ticket !== table.ticket) return;
     // A bad filter (cost_max below cost_min, say) is the user's to fix: say so next to the filters.
@@ -159,9 +204,11 @@ async function exportAs(format) {
   } catch (err) { msg.textContent = "export failed: " + err.message; }
 }
 
-// Called once: wires the controls; onPick(number) shows a trial's gains.
-export function initTrialTable(onPick) {
+// Called once: wires the controls; onPick(number) shows a trial's gains, onState() is told after
+// each page is shown (the URL follows the table).
+export function initTrialTable(onPick, onState) {
   table.onPick = onPick;
+  table.onState = onState;
   $("#tt-show").addEventListener("change", changed);
   $("#tt-limit").addEventListener("change", changed);
   for (const id of ["#tt-cost-min", "#tt-cost-max", "#tt-reason"]) $(id).addEventListener("input", changed);

@@ -1,8 +1,9 @@
 """The event stream of a study: polls the study row and emits what changed.
 
 Events (data is JSON):
-- `progress`: `{"status", "evaluations_done", "max_evaluations", "active_seconds",
-  "evaluations_per_s", "eta_seconds", "best_cost"}`, whenever one of them changes;
+- `progress`: `{"status", "evaluations_done", "simulations", "max_evaluations", "active_seconds",
+  "evaluations_per_s", "eta_seconds", "best_cost"}`, whenever one of them changes (`simulations`:
+  the evaluations that were flown, i.e. without the evaluation cache's hits);
 - `best`: `{"trial_id", "trial_number", "cost"}` when a new best trial appears;
 - `end`: the final progress, when the study is completed, failed or cancelled (then the stream
   closes). A comment line every 15 s keeps idle connections open.
@@ -43,6 +44,7 @@ def _snapshot(store: Store, study_id: int) -> tuple[dict[str, Any], dict[str, An
     snap = {
         "status": study.status,
         "evaluations_done": p.evaluations_done,
+        "simulations": p.simulations,
         "max_evaluations": p.max_evaluations,
         "active_seconds": round(p.active_seconds, 3),
         "evaluations_per_s": p.evaluations_per_s,

@@ -143,6 +143,10 @@ def test_study_page_table_exports_and_insights_in_chromium(  # type: ignore[no-u
         sid = int(r.json()["id"])
         rows = _seed(store, sid)
         store_baseline(store, sid)
+        # Trial 7 is an evaluation-cache hit: it copied trial 3's flight.
+        with store.transaction(write=True) as s:
+            id3 = s.query(Trial.id).filter_by(study_id=sid, number=3).scalar()
+            s.execute(update(Trial).where(Trial.study_id == sid, Trial.number == 7).values(cached_from=id3))
         by_number = {r["number"]: r for r in rows}
         aborted = [r for r in rows if r["abort_reason"]]
         shots = Shots(page, tmp_path)
@@ -176,6 +180,9 @@ def test_study_page_table_exports_and_insights_in_chromium(  # type: ignore[no-u
         # The table: first page by number, then sorted by clicking a header (twice: descending).
         _wait_table(page, 0)
         assert len(_table(page)) == 50 and f"of {N:,}" in page.text_content("#tt-page")
+        status = {int(t[0]): t[3] for t in _table(page)}
+        assert status[7].endswith("↺ cached") and "cached" not in status[3] + status[8]
+        assert f"id {id3}" in page.get_attribute("#trials-table tbody tr[data-number='7'] td.status", "title")
         header = page.eval_on_selector_all("#trials-table th", "hs => hs.map((h) => h.textContent)")
         assert "cost" in header and "abort reason" in header and "at [s]" in header
         page.click("#trials-table th[data-sort='noise']")
@@ -209,6 +216,13 @@ def test_study_page_table_exports_and_insights_in_chromium(  # type: ignore[no-u
         assert [int(t[0]) for t in shown] == want[:50]
         assert all("aborted" in t[1] and "⚠ altitude_divergence" in t for t in shown)
         assert f"of {len(want):,}" in page.text_content("#tt-page")
+        # The URL holds the table's state: reloaded (or opened from a bookmark), the same page shows.
+        assert all(p in page.url for p in ("sort=-cost", "show=aborted", "cost_max=5400", "reason=ALTITUDE"))
+        page.reload()
+        _wait_table(page, want[0])
+        assert [int(t[0]) for t in _table(page)] == want[:50]
+        assert page.input_value("#tt-show") == "aborted" and page.input_value("#tt-reason") == "ALTITUDE"
+        assert page.input_value("#tt-cost-max") == "5400"
         # A row click shows that trial's gains.
         page.click(f"#trials-table tbody tr[data-number='{want[0]}']")
         page.wait_for_function(
@@ -276,9 +290,9 @@ def test_study_page_table_exports_and_insights_in_chromium(  # type: ignore[no-u
 
         # 420 px: nothing wider than the viewport; the table scrolls inside its box.
         page.set_viewport_size({"width": 420, "height": 900})
-        page.reload()  # the same URL: a fresh page at the new width
+        page.reload()  # the same URL: a fresh page at the new width (the table still by cost, descending)
         _wait_drawn(page, "plot-convergence", 3)
-        _wait_table(page, 0)
+        _wait_table(page, _ref(rows, "-cost")[0])
         page.locator("#insights").scroll_into_view_if_needed()
         _wait_drawn(page, "plot-importances")
         page.wait_for_function(

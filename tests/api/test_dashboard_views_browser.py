@@ -182,7 +182,15 @@ def test_compare_edf_campaigns_form_and_notes_in_chromium(  # type: ignore[no-un
             "document.querySelector('#best-table').textContent.includes('no complete trial yet')"
         )
         assert page.is_hidden("#gains-panel")
-        shots.take("study-note")
+        page.wait_for_function("document.querySelector('#trials-table tbody').textContent === 'no trial yet'")
+        # Its chart boxes say why they are empty (scrolled to: the insights draw once in view).
+        assert "cost decomposition" in page.text_content("#plot-decomposition .plot-empty")
+        page.locator("#insights").scroll_into_view_if_needed()
+        page.wait_for_selector("#plot-parcoords .plot-empty")
+        page.wait_for_selector("#plot-importances .plot-empty")
+        assert "at least 32 complete trials" in page.text_content("#plot-importances")
+        page.evaluate("window.scrollTo(0, 0)")
+        shots.take("study-note")  # the whole page: header, note and the empty boxes' messages
 
         # --- A campaign not made by reproduce: its live summary, and why there are no paper tables.
         body = {"name": "mine", "cases": [2, 3], "algorithms": ["gwo"], "budget": {"max_evaluations": 8}}

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import pytest
 from fastapi.testclient import TestClient
+from sqlalchemy import update
 
+from services.store.models import Study
 from tests.api.conftest import MINIMAL_SPEC, Keys
 from tests.api.helpers import add_trials, set_status, store_baseline
 
@@ -201,6 +203,8 @@ def test_events_stream_progress_best_and_end(client: TestClient, keys: Keys) -> 
     store = client.app.state.store
     sid = _create(client, keys.owner)["id"]
     add_trials(store, sid, [4.0, 2.0], status="completed")
+    with store.transaction(write=True) as s:  # one of the two was an evaluation-cache hit
+        s.execute(update(Study).where(Study.id == sid).values(n_cached=1))
     with client.stream("GET", f"{API}/studies/{sid}/events", headers=keys.reader) as r:
         assert r.status_code == 200 and r.headers["content-type"].startswith("text/event-stream")
         text = "".join(r.iter_text())
@@ -209,6 +213,7 @@ def test_events_stream_progress_best_and_end(client: TestClient, keys: Keys) -> 
     assert names == ["best", "progress", "end"]
     assert events[0]["data"]["cost"] == 2.0 and events[0]["data"]["trial_number"] == 1
     assert events[-1]["data"]["status"] == "completed" and events[-1]["data"]["evaluations_done"] == 2
+    assert events[-1]["data"]["simulations"] == 1
     assert client.get(f"{API}/studies/999/events", headers=keys.reader).status_code == 404
     assert client.get(f"{API}/studies/{sid}/events").status_code == 401
 
