@@ -73,13 +73,18 @@ FLIGHT_INDICATORS: tuple[str, ...] = (
     "tilt_limited_fraction",
     "min_altitude_m",
     "mean_shaft_power_w",
+    "mean_swl_energetic_db",
+    "source_sound_energy_j",
 )
-"""Indicators of an evaluation beside ``METRIC_NAMES`` (fraction, fraction, m, W), both presets.
+"""Indicators of an evaluation beside ``METRIC_NAMES`` (fraction, fraction, m, W, dB, J), both presets.
 
 Fraction of rotor-steps whose speed command sat at a limit (max RPM, or 0 / idle), fraction of
 control steps whose tilt command was limited, lowest altitude after take-off, and the mean shaft
 power (under the paper preset ``mean_power_w`` is shaft power; under the realistic preset it is
-electrical). Carried in ``Evaluation.indicators``; not stored as columns."""
+electrical), the energetic mean of the source SWL series, 10 log10(mean 10^(SWL/10)) (next to
+``mean_swl_db``, the arithmetic mean of the dB values), and the sound energy the rotors radiate
+into the whole sphere over the flight (the energetic noise measure, ``sim.params.NoiseObjective``).
+Carried in ``Evaluation.indicators``; not stored as columns."""
 
 PHYSICS_PRESETS: tuple[str, ...] = ("paper", "realistic")
 """The simulator's physics presets: the paper's model (bit for bit) and the realistic one."""

@@ -30,7 +30,9 @@ from sim._layout import (
     A_NOISE,
     A_POWER_MAX,
     A_PREV_THRUST,
+    A_SOURCE_ENERGY,
     A_SWL_MAX,
+    A_SWL_POWER,
     A_SWL_SUM,
     A_THRUST_TV,
     ABORT_ALTITUDE,
@@ -57,7 +59,9 @@ from sim._layout import (
     M_PEAK_SWL,
     M_RPM_SAT_STEPS,
     M_SHAFT_ENERGY,
+    M_SOURCE_ENERGY,
     M_STEPS,
+    M_SWL_POWER_SUM,
     M_TILT_LIM_STEPS,
     M_VINF_CLAMPED,
     M_WP_REACHED,
@@ -108,6 +112,7 @@ from sim._layout import (
     SP_MARGIN,
     SP_MIN_ALT_FT,
     SP_N_STEPS,
+    SP_NOISE_ENERGETIC,
     SP_NOISE_P,
     SP_NOMOVE_EPS,
     SP_NOMOVE_T,
@@ -153,7 +158,7 @@ from sim._layout import (
 )
 from sim.controller import cascade
 from sim.dynamics import WORK_ROWS, advance
-from sim.interp import bilinear
+from sim.interp import bilinear, linear
 from sim.mixer import mix
 from sim.realistic import WORK_ROWS_REAL, advance_real, mean_wind, motor_rate
 from sim.turbulence import dryden_init, dryden_step
@@ -366,13 +371,35 @@ def _saturated_rotors(rpm_cmd: np.ndarray, rpm_min: float, rpm_max: float) -> in
 
 
 @njit(inline="always")
-def _source_swl_db(rpm: np.ndarray, cos_tilt: float, tab: ScenarioArrays) -> float:
-    """Vehicle source SWL [dB]: the four rotors' table levels at the tilt angle, power-summed."""
+def _source_power(rpm: np.ndarray, cos_tilt: float, tab: ScenarioArrays) -> tuple[float, float]:
+    """``(10^(SWL/10) of the vehicle source at the tilt angle, that angle zeta [rad])``.
+
+    The four rotors' table levels at zeta, power-summed (the SWL is 10 log10 of the first value).
+    """
     zeta = math.acos(min(1.0, max(-1.0, cos_tilt)))
     pw = 0.0
     for i in range(4):
         pw += math.exp(LN10_OVER_10 * bilinear(tab.swl, zeta, tab.zeta_step, rpm[i], tab.swl_rpm_step))
+    return pw, zeta
+
+
+@njit(inline="always")
+def _source_swl_db(rpm: np.ndarray, cos_tilt: float, tab: ScenarioArrays) -> float:
+    """Vehicle source SWL [dB]: the four rotors' table levels at the tilt angle, power-summed."""
+    pw, _ = _source_power(rpm, cos_tilt, tab)
     return 10.0 * math.log10(pw)
+
+
+@njit(inline="always")
+def _sphere_power(pw_at_zeta: float, zeta: float, tab: ScenarioArrays) -> float:
+    """The same source's power into the whole sphere, from its ``10^(SWL/10)`` at angle zeta.
+
+    The table is separable, L(zeta, RPM) = a(zeta) + b(RPM) (``sim.acoustics.inloop``: the RPM
+    law is a level shift), so the sphere average of the directional levels differs from the level
+    at zeta by a gain of zeta alone (``ScenarioArrays.sphere_gain_db``): one lookup whatever the
+    RPMs, and the product does not change with the tilt.
+    """
+    return pw_at_zeta * math.exp(LN10_OVER_10 * linear(tab.sphere_gain_db, zeta, tab.zeta_step))
 
 
 @njit
@@ -460,7 +487,7 @@ def _has_moved(x: np.ndarray, start: np.ndarray, eps: float) -> bool:
 @njit
 def _write_results(terms: np.ndarray, metrics: np.ndarray, x: np.ndarray, wps: np.ndarray, ov: np.ndarray,
                    acc: np.ndarray, t_f: float, reached: int, steps: int, clamped: int, abort: int,
-                   dt: float) -> None:
+                   dt: float, energetic: bool) -> None:
     """The flight's raw terms [9] (unweighted; shaped in ``sim.cost``) and first 9 metrics."""
     n_wp = wps.shape[0]
     lx = x[X] - wps[n_wp - 1, 0]
@@ -477,7 +504,10 @@ def _write_results(terms: np.ndarray, metrics: np.ndarray, x: np.ndarray, wps: n
     terms[T_COMPLETION] = (n_wp - reached) / n_wp
     terms[T_OVERSHOOT] = ov_sum
     terms[T_POWER] = acc[A_ENERGY]
-    terms[T_NOISE] = acc[A_NOISE] + (acc[A_SWL_MAX] if steps > 0 else 0.0)
+    if energetic:  # the sound energy radiated [J] (sim.params.NoiseObjective)
+        terms[T_NOISE] = acc[A_SOURCE_ENERGY] * 1e-12
+    else:
+        terms[T_NOISE] = acc[A_NOISE] + (acc[A_SWL_MAX] if steps > 0 else 0.0)
     terms[T_NO_MOVEMENT] = 1.0 if abort in (ABORT_NO_MOVEMENT, ABORT_INVALID_GAINS) else 0.0
     metrics[M_MISSION_TIME] = t_f
     metrics[M_WP_REACHED] = reached
@@ -488,6 +518,8 @@ def _write_results(terms: np.ndarray, metrics: np.ndarray, x: np.ndarray, wps: n
     metrics[M_PEAK_SWL] = acc[A_SWL_MAX]
     metrics[M_VINF_CLAMPED] = clamped
     metrics[M_STEPS] = steps
+    metrics[M_SWL_POWER_SUM] = acc[A_SWL_POWER]
+    metrics[M_SOURCE_ENERGY] = acc[A_SOURCE_ENERGY] * 1e-12
 
 
 @njit
@@ -613,11 +645,14 @@ def simulate_one(g: np.ndarray, noise: np.ndarray, sa: ScenarioArrays, terms: np
             # 5. rotor forces and source SWL, held over the step
             t_sum, power = _rotor_forces(rpm, vin, wind, sa, augment, aug_a, aug_b, vp[VP_ARM], u)
             shaft = power
-        s_db = _source_swl_db(rpm, cos_tilt, sa)
+        s_pw, zeta = _source_power(rpm, cos_tilt, sa)
+        s_db = 10.0 * math.log10(s_pw)
         # 6. trace row and cost accumulators
         if record:
             _record(rec[k], t, x, rpm, t_sum, power, s_db, wind, idx)
         _accumulate_cost(acc, k, power, s_db, cmd[0], dt, sp[SP_NOISE_P])
+        acc[A_SWL_POWER] += s_pw
+        acc[A_SOURCE_ENERGY] += _sphere_power(s_pw, zeta, sa) * dt
         shaft_energy += shaft * dt
         # 7. rigid body, then the abort checks on the new state
         for i in range(N_STATE):
@@ -649,7 +684,8 @@ def simulate_one(g: np.ndarray, noise: np.ndarray, sa: ScenarioArrays, terms: np
         if not moved:
             moved = _has_moved(x, sa.start, sp[SP_NOMOVE_EPS])
 
-    _write_results(terms, metrics, x, wps, ov, acc, t_f, reached, steps, clamped, abort, dt)
+    _write_results(terms, metrics, x, wps, ov, acc, t_f, reached, steps, clamped, abort, dt,
+                   sp[SP_NOISE_ENERGETIC] > 0.0)
     _write_indicators(metrics, rpm_sat, tilt_lim, min_alt, shaft_energy)
     return abort
 

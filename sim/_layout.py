@@ -35,8 +35,8 @@ N_CP = 16
 # --- run settings sp[] ---
 (SP_DT, SP_SUBSTEPS, SP_N_STEPS, SP_SWITCH_R, SP_END_R, SP_NOMOVE_T, SP_NOMOVE_EPS, SP_FIRST_WP_T,
  SP_BOX_XMIN, SP_BOX_XMAX, SP_BOX_YMIN, SP_BOX_YMAX, SP_BOX_ZMAX, SP_MARGIN, SP_TURB_ON, SP_W20,
- SP_V_FLOOR, SP_MIN_ALT_FT, SP_AUGMENT, SP_NOISE_P, SP_HORIZON, SP_REALISTIC) = range(22)
-N_SP = 22
+ SP_V_FLOOR, SP_MIN_ALT_FT, SP_AUGMENT, SP_NOISE_P, SP_HORIZON, SP_REALISTIC, SP_NOISE_ENERGETIC) = range(23)
+N_SP = 23
 
 # --- realistic-physics parameters rp[] (sim.realistic; zeros under the paper preset) ---
 (RP_INV_TAU, RP_TORQUE_MAX, RP_IDLE_RPM, RP_JR, RP_IX, RP_IY, RP_IZ, RP_DAMP_X, RP_DAMP_Y, RP_DAMP_Z,
@@ -72,13 +72,17 @@ N_TERMS = 9
 
 # --- metrics ---
 (M_MISSION_TIME, M_WP_REACHED, M_FINAL_DIST, M_MEAN_POWER, M_PEAK_POWER, M_MEAN_SWL, M_PEAK_SWL,
- M_VINF_CLAMPED, M_STEPS, M_RPM_SAT_STEPS, M_TILT_LIM_STEPS, M_MIN_ALT, M_SHAFT_ENERGY) = range(13)
-N_METRICS = 13
-"""Kernel metrics: the first 9 feed ``METRIC_NAMES``, the last 4 ``FLIGHT_INDICATORS`` (sim.engine)."""
+ M_VINF_CLAMPED, M_STEPS, M_RPM_SAT_STEPS, M_TILT_LIM_STEPS, M_MIN_ALT, M_SHAFT_ENERGY, M_SWL_POWER_SUM,
+ M_SOURCE_ENERGY) = range(15)
+N_METRICS = 15
+"""Kernel metrics: the first 9 feed ``METRIC_NAMES``, the others ``FLIGHT_INDICATORS`` (sim.engine)."""
 
 # --- cost accumulators acc[N_ACC] of one flight (sim._kernel): integrals, total variations, extremes ---
-(A_ENERGY, A_POWER_MAX, A_SWL_SUM, A_SWL_MAX, A_NOISE, A_THRUST_TV, A_PREV_THRUST, A_ATTITUDE_TV) = range(8)
-N_ACC = 8
+# A_SWL_POWER: sum over steps of 10^(SWL/10) (the energetic mean's numerator); A_SOURCE_ENERGY:
+# integral of the sphere-integrated source power in pW s (the energetic noise measure).
+(A_ENERGY, A_POWER_MAX, A_SWL_SUM, A_SWL_MAX, A_NOISE, A_THRUST_TV, A_PREV_THRUST, A_ATTITUDE_TV,
+ A_SWL_POWER, A_SOURCE_ENERGY) = range(10)
+N_ACC = 10
 
 # --- abort codes (0 = none); names in hushtune.names.ABORT_NAMES, indexed by code ---
 ABORT_NONE = 0
@@ -113,6 +117,8 @@ class ScenarioArrays(NamedTuple):
         rpm_step, v_step: their grid steps [RPM], [m/s].
         swl: one rotor's broadband source SWL [dB] over (zeta, RPM) [n_zeta, n_rpm].
         zeta_step, swl_rpm_step: its grid steps [rad], [RPM].
+        sphere_gain_db: the sphere average of the source level minus its level at zeta [dB]
+            over zeta [n_zeta] (grid step ``zeta_step``; the energetic noise measure).
 
     Notes:
         Flat on purpose: numba's ``prange`` lowering cannot pass a tuple nested in a tuple.
@@ -134,6 +140,7 @@ class ScenarioArrays(NamedTuple):
     swl: np.ndarray
     zeta_step: float
     swl_rpm_step: float
+    sphere_gain_db: np.ndarray
 
 
 assert len(ABORT_NAMES) == ABORT_GROUND_IMPACT + 1

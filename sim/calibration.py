@@ -67,6 +67,11 @@ def calibrate(gains: str | np.ndarray = "manual", rotor_model: str | None = None
         if not value > 0:
             raise RuntimeError(f"calibration: baseline term {name} is {value}; cannot scale it")
         weights[name] = target / value
+    # The energetic noise measure (sim.params.NoiseObjective): the same flight's radiated sound
+    # energy, an indicator of every evaluation, scaled to the same target as the paper's term.
+    energy = ev.indicators["source_sound_energy_j"]
+    if not energy > 0:
+        raise RuntimeError(f"calibration: baseline sound energy is {energy}; cannot scale it")
     return {
         "about": "Cost weights calibrated on the manual baseline, training_composite, no turbulence "
                  "(python -m sim.calibration calibrate). Targets are the paper's magnitudes "
@@ -78,6 +83,9 @@ def calibrate(gains: str | np.ndarray = "manual", rotor_model: str | None = None
         "baseline_raw": ev.raw,
         "baseline_metrics": ev.metrics,
         "baseline_abort_reason": ev.abort_reason,
+        "noise_measures": {
+            "energetic": {"weight": CALIBRATION_TARGETS["noise"] / energy, "baseline_raw": energy},
+        },
     }
 
 
@@ -101,8 +109,14 @@ def main(argv: list[str] | None = None) -> int:
         gains = np.array(json.loads(Path(args.gains).read_text()), dtype=np.float64)
     result = calibrate(gains, rotor_model=args.rotor_model)
     if args.check:
-        shipped = json.loads(WEIGHTS_FILE.read_text())["weights"]
+        shipped_file = json.loads(WEIGHTS_FILE.read_text())
+        shipped = shipped_file["weights"]
         ok = all(math.isclose(shipped[n], result["weights"][n], rel_tol=1e-9) for n in TERM_NAMES)
+        ok = ok and math.isclose(
+            shipped_file["noise_measures"]["energetic"]["weight"],
+            result["noise_measures"]["energetic"]["weight"],
+            rel_tol=1e-9,
+        )
         print("shipped weights match" if ok else "shipped weights DIFFER from a fresh calibration")
         return 0 if ok else 1
     args.output.write_text(json.dumps(result, indent=1, sort_keys=True) + "\n")

@@ -11,6 +11,7 @@ any batch.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -48,7 +49,9 @@ from sim._layout import (
     M_PEAK_SWL,
     M_RPM_SAT_STEPS,
     M_SHAFT_ENERGY,
+    M_SOURCE_ENERGY,
     M_STEPS,
+    M_SWL_POWER_SUM,
     M_TILT_LIM_STEPS,
     M_VINF_CLAMPED,
     M_WP_REACHED,
@@ -111,6 +114,7 @@ from sim._layout import (
     SP_MARGIN,
     SP_MIN_ALT_FT,
     SP_N_STEPS,
+    SP_NOISE_ENERGETIC,
     SP_NOISE_P,
     SP_NOMOVE_EPS,
     SP_NOMOVE_T,
@@ -138,6 +142,7 @@ from sim._layout import (
     VP_RHO,
     ScenarioArrays,
 )
+from sim.acoustics.emission import REFERENCE_RPM
 from sim.acoustics.inloop import default_swl_table
 from sim.cost import TERM_NAMES, combine, shape_abort, shape_raw
 from sim.gains import N_GAINS
@@ -230,6 +235,41 @@ def _swl_arrays() -> tuple[np.ndarray, float, float]:
     return np.ascontiguousarray(tab.level_db, dtype=np.float64), float(tab.zeta_step), float(tab.rpm_step)
 
 
+@lru_cache(maxsize=1)
+def _swl_sphere() -> np.ndarray:
+    """One rotor's source SWL averaged over the sphere [dB] at each RPM of the in-loop table.
+
+    The table's levels L(zeta, RPM) are directional sound power levels (the level of an
+    omnidirectional source with that intensity in direction zeta, axisymmetric about the rotor
+    axis), so the power into the whole sphere is the solid-angle average
+    (1/2) int_0^pi 10^(L/10) sin(zeta) dzeta. The trapezoid weights are normalised so that a
+    level that does not vary with the angle averages to itself exactly.
+    """
+    swl, zstep, _ = _swl_arrays()
+    zeta = np.arange(swl.shape[0]) * zstep
+    w = np.sin(zeta) * zstep
+    w[0] *= 0.5
+    w[-1] *= 0.5
+    w /= w.sum()
+    out = 10.0 * np.log10(w @ np.power(10.0, swl / 10.0))
+    out.setflags(write=False)
+    return out
+
+
+@lru_cache(maxsize=1)
+def _sphere_gain_db() -> np.ndarray:
+    """Sphere-average level minus the level at each zeta [dB] (``ScenarioArrays.sphere_gain_db``).
+
+    The same at every RPM, the table being separable (checked in the tests); taken at the
+    reference speed's column.
+    """
+    swl, _, rpm_step = _swl_arrays()
+    j = round(REFERENCE_RPM / rpm_step)
+    out = np.ascontiguousarray(_swl_sphere()[j] - swl[:, j])
+    out.setflags(write=False)
+    return out
+
+
 def hover_point(rot_t: np.ndarray, rot_q: np.ndarray, rpm_step: float, v_step: float, weight_n: float,
                 rpm_max: float) -> tuple[float, float]:
     """Hover RPM (thrust = weight / 4 at V_inf = 0) and kappa = Q/T there [m]."""
@@ -316,12 +356,13 @@ def _pack(scenario: Scenario) -> ScenarioArrays:
     sp[SP_AUGMENT] = 1.0 if tur.paper_thrust_augmentation else 0.0
     sp[SP_NOISE_P] = scenario.cost_weights.noise_p
     sp[SP_REALISTIC] = 1.0 if phys.realistic else 0.0
+    sp[SP_NOISE_ENERGETIC] = 1.0 if scenario.noise_objective.energetic else 0.0
     rp = _pack_realistic(phys, env.air_density_kg_m3)
     for a in (wps, seg_u, seg_c, start, vp, cp, sp, rp):
         a.setflags(write=False)
     return ScenarioArrays(wps=wps, seg_u=np.ascontiguousarray(seg_u), seg_c=seg_c, start=start, vp=vp, cp=cp,
                           sp=sp, rp=rp, thrust=rot_t, torque=rot_q, rpm_step=rstep, v_step=vstep, swl=swl,
-                          zeta_step=zstep, swl_rpm_step=srstep)
+                          zeta_step=zstep, swl_rpm_step=srstep, sphere_gain_db=_sphere_gain_db())
 
 
 def _pack_realistic(phys: PhysicsSettings, rho: float) -> np.ndarray:
@@ -409,6 +450,8 @@ def _run(g: np.ndarray, scenario: Scenario, seeds: np.ndarray, record: bool
 def _evaluation(kernel_raw: np.ndarray, met: np.ndarray, abort: int, seed: int, scenario: Scenario,
                 wall: float) -> Evaluation:
     w = scenario.cost_weights
+    if scenario.noise_objective.energetic:
+        w = dataclasses.replace(w, noise=scenario.noise_objective.noise_weight(w))
     raw = shape_raw(kernel_raw, w)
     reason = ABORT_NAMES[int(abort)]
     if scenario.physics.realistic:
@@ -432,6 +475,8 @@ def _evaluation(kernel_raw: np.ndarray, met: np.ndarray, abort: int, seed: int, 
         float(met[M_TILT_LIM_STEPS]) / steps if steps > 0 else 0.0,
         float(met[M_MIN_ALT]),
         float(met[M_SHAFT_ENERGY]) / (steps * scenario.sim.dt_s) if steps > 0 else 0.0,
+        10.0 * math.log10(float(met[M_SWL_POWER_SUM]) / steps) if steps > 0 else 0.0,
+        float(met[M_SOURCE_ENERGY]),
     ), strict=True))
     indicators = {k: (v if math.isfinite(v) else 0.0) for k, v in indicators.items()}
     return Evaluation(cost=cost, terms=terms, raw=raw_d, metrics=metrics, abort_reason=reason,

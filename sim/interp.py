@@ -67,6 +67,13 @@ def bilinear_at(values: np.ndarray, fx: float, fy: float) -> float:
 
 
 @njit
+def linear(values: np.ndarray, x: float, x_step: float) -> float:
+    """Linear value of ``values[n]`` on a uniform grid from 0 (node ``i`` at ``i * x_step``), clamped."""
+    i, w = cell(clamp_index(x / x_step, values.shape[0]), values.shape[0])
+    return lerp(values[i], values[i + 1], w)
+
+
+@njit
 def bilinear(values: np.ndarray, x: float, x_step: float, y: float, y_step: float) -> float:
     """Bilinear value of ``values[nx, ny]`` on uniform grids from 0, clamped to the edges.
 

@@ -412,6 +412,61 @@ def _from_jsonable(cls: type[_T], d: dict[str, Any], where: str) -> _T:
         raise ValueError(f"{where}: {exc}") from exc
 
 
+NOISE_MEASURES: tuple[str, ...] = ("p_norm", "energetic")
+"""What the cost's noise term measures (``NoiseObjective.measure``)."""
+
+
+@cache
+def _shipped_energetic_weight() -> float:
+    """The calibrated weight of the energetic noise term (``cost_weights.json``, ``noise_measures``)."""
+    path = Path(__file__).resolve().parent / "assets" / "cost_weights.json"
+    return float(json.loads(path.read_text())["noise_measures"]["energetic"]["weight"])
+
+
+@dataclass(frozen=True)
+class NoiseObjective:
+    """What the cost's noise term (paper Eq. 17, w_n C_n) measures.
+
+    - ``"p_norm"``: the paper's integral of SWL^p dt plus max SWL (SWL of the source at the
+      vehicle's tilt, in dB; p = ``CostWeights.noise_p``), weighted by ``CostWeights.noise``. The
+      default, bit for bit; ``Scenario.to_dict`` leaves it out, so paper scenarios keep their keys.
+    - ``"energetic"``: the sound energy the four rotors radiate over the flight [J], the time
+      integral of each rotor's sound power integrated over the whole sphere (emission table
+      averaged over the radiation angle with the solid-angle weight sin(zeta)). It does not
+      change when the vehicle tilts at the same RPMs, and it adds 10^(L/10) (energy), not L (dB),
+      so a flight 3 dB louder costs twice the energy (ISO 3744's sound power from a surface
+      average of intensities, applied to the emission model). Weight: ``weight``, or the
+      calibrated one (``python -m sim.calibration calibrate``: the manual baseline's energetic
+      term takes the paper's noise magnitude, 13).
+
+    Attributes:
+        measure: one of ``NOISE_MEASURES``.
+        weight: weight of the energetic term [1/J]; None: the calibrated one.
+    """
+
+    measure: str = "p_norm"
+    weight: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.measure not in NOISE_MEASURES:
+            raise FieldError("measure", f"must be one of {', '.join(NOISE_MEASURES)}, got {self.measure!r}")
+        if self.weight is not None:
+            if self.measure == "p_norm":
+                raise FieldError("weight", "applies to the energetic measure (p_norm: cost_weights.noise)")
+            if not (isinstance(self.weight, int | float) and math.isfinite(self.weight) and self.weight >= 0):
+                raise FieldError("weight", f"must be a finite number >= 0, got {self.weight!r}")
+
+    @property
+    def energetic(self) -> bool:
+        return self.measure == "energetic"
+
+    def noise_weight(self, weights: CostWeights) -> float:
+        """The weight of the noise term under this measure."""
+        if not self.energetic:
+            return weights.noise
+        return _shipped_energetic_weight() if self.weight is None else float(self.weight)
+
+
 @dataclass(frozen=True)
 class Scenario:
     """Everything an evaluation depends on, apart from the gains and the seed.
@@ -422,6 +477,8 @@ class Scenario:
         rotor_model: rotor table kind passed to ``sim.rotor.table.default_rotor_table``.
         physics: the physics preset and its parts (``PhysicsSettings``); left out of
             :meth:`to_dict` when it is the paper's, so paper scenarios keep their keys.
+        noise_objective: what the cost's noise term measures (``NoiseObjective``); left out of
+            :meth:`to_dict` when it is the paper's p-norm.
     """
 
     mission: Mission
@@ -434,6 +491,7 @@ class Scenario:
     controller: ControllerSettings = field(default_factory=ControllerSettings)
     rotor_model: str = "surrogate"
     physics: PhysicsSettings = field(default_factory=PhysicsSettings)
+    noise_objective: NoiseObjective = field(default_factory=NoiseObjective)
 
     _PARTS: typing.ClassVar[dict[str, type]] = {
         "vehicle": Vehicle,
@@ -444,6 +502,7 @@ class Scenario:
         "sim": SimSettings,
         "controller": ControllerSettings,
         "physics": PhysicsSettings,
+        "noise_objective": NoiseObjective,
     }
 
     @classmethod
@@ -459,6 +518,8 @@ class Scenario:
         out: dict[str, Any] = _to_jsonable(self)
         if self.physics == PhysicsSettings():
             del out["physics"]
+        if self.noise_objective == NoiseObjective():
+            del out["noise_objective"]
         return out
 
     @classmethod

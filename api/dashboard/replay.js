@@ -9,6 +9,7 @@ import { noteEditor } from "./notes.js";
 const COLOURS = ["#1f5fbf", "#ff5a36", "#1a7f37", "#a05fd0", "#a06000", "#0e8a9a", "#6b7485", "#c62828"];
 const INDICATORS = [
   ["mission_time_s", "mission time", "s"], ["mean_power_w", "mean power", "W"], ["mean_swl_db", "mean source SWL", "dB"],
+  ["mean_swl_energetic_db", "energetic mean source SWL (first seed)", "dB"],
   ["mean_spl_receivers_db", "mean SPL at receivers", "dB"], ["waypoints_reached", "waypoints reached", ""],
   ["n_waypoints", "waypoints", ""], ["final_distance_m", "final distance", "m"],
 ];
@@ -157,7 +158,9 @@ function drawSeries(flights) {
   react("plot-power", series("power", "electrical power"), layout(`Power · mean ${means("mean_power_w", "W", 0)}`, "t [s]", "electrical power [W]", {
     shapes: meanLines(flights, "mean_power_w") }), PLOT_CONFIG);
   const spl = one ? ` · mean SPL at receivers ${fmt(flights[0].ev.indicators.mean_spl_receivers_db, 1)} dB` : "";
-  react("plot-swl", series("swl_db", "source SWL"), layout(`Source sound power level · mean SWL ${means("mean_swl_db", "dB", 1)}${spl}`,
+  // The energetic mean (the average of the energy, not of the dB values) beside the arithmetic one.
+  const energetic = one ? ` (energetic ${fmt(flights[0].tr.mean_swl_energetic_db, 1)} dB)` : "";
+  react("plot-swl", series("swl_db", "source SWL"), layout(`Source sound power level · mean SWL ${means("mean_swl_db", "dB", 1)}${energetic}${spl}`,
     "t [s]", "SWL [dB]", { shapes: meanLines(flights, "mean_swl_db") }), PLOT_CONFIG);
 }
 
@@ -244,6 +247,8 @@ async function fly() {
     const flights = await Promise.all(evs.map(async (ev, i) => {
       const ctrl = replay.controllers.get(ids[i]) || { id: ids[i], name: `controller ${ids[i]}` };
       const [tr, nm] = await Promise.all([api(`/evaluations/${ev.id}/trace?points=1500`), api(`/evaluations/${ev.id}/noise-map`).catch((err) => err)]);
+      // The trace's own means (the whole series of its seed, not the rows served).
+      ev.indicators = { ...ev.indicators, mean_swl_energetic_db: tr.mean_swl_energetic_db };
       return { ctrl, ev, tr, nm: nm instanceof Error ? null : nm, nmError: nm instanceof Error ? nm.message : null, colour: COLOURS[i % COLOURS.length] };
     }));
     replay.flights = flights;

@@ -109,6 +109,8 @@ def get_trace(
         points=view.points,
         step_s=view.step_s,
         waypoints=view.waypoints,
+        mean_swl_db=view.mean_swl_db,
+        mean_swl_energetic_db=view.mean_swl_energetic_db,
         **view.columns,
     )
 

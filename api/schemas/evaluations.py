@@ -140,6 +140,10 @@ class TracePublic(PublicModel):
     swl_db: list[float] = Field(description="Source broadband SWL [dB].")
     waypoint_index: list[int]
     waypoints: list[list[float]] = Field(description="The mission's waypoints [x, y, z].")
+    mean_swl_db: float | None = Field(None, description="Arithmetic mean of this flight's SWL series [dB].")
+    mean_swl_energetic_db: float | None = Field(
+        None, description="Energetic mean of this flight's SWL series, 10 log10(mean 10^(SWL/10)) [dB]."
+    )
 
 
 class NoiseMapPublic(PublicModel):

@@ -67,6 +67,13 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
         metavar="JSON",
         help="cost weight overrides as JSON or a JSON file, e.g. '{\"noise\": 2.0}'",
     )
+    p.add_argument(
+        "--noise-measure",
+        choices=("p_norm", "energetic"),
+        default=None,
+        help="what the cost's noise term measures: p_norm (the paper's, default) or energetic "
+        "(sound energy radiated over the flight, tilt-invariant, calibrated weight)",
+    )
 
 
 def mission_value(text_: str) -> Any:
@@ -92,7 +99,7 @@ def mission_value(text_: str) -> Any:
 
 
 def scenario_fields(args: argparse.Namespace) -> dict[str, Any]:
-    """The ``mission``, ``turbulence``, ``physics`` and ``cost_weights`` of a spec dict, from the options."""
+    """The scenario fields of a spec dict (mission, turbulence, physics, cost weights, noise measure)."""
     turbulence: dict[str, Any] = {"enabled": bool(args.turbulence), "seeding": args.seeding or "common"}
     if args.turbulence_settings is not None:
         turbulence["settings"] = json_or_file(args.turbulence_settings, "--turbulence-settings")
@@ -108,6 +115,8 @@ def scenario_fields(args: argparse.Namespace) -> dict[str, Any]:
     }
     if args.cost_weights is not None:
         out["cost_weights"] = json_or_file(args.cost_weights, "--cost-weights")
+    if args.noise_measure is not None:
+        out["noise_objective"] = {"measure": args.noise_measure}
     return out
 
 
@@ -122,6 +131,7 @@ def scenario_given(args: argparse.Namespace) -> list[str]:
         "--physics-settings": args.physics_settings is not None,
         "--seeding": args.seeding is not None,
         "--cost-weights": args.cost_weights is not None,
+        "--noise-measure": args.noise_measure is not None,
     }
     return [flag for flag, on in given.items() if on]
 
@@ -135,6 +145,7 @@ _FLAGS = (
     ("physics.settings", "--physics-settings"),
     ("physics", "--physics"),
     ("cost_weights", "--cost-weights"),
+    ("noise_objective", "--noise-measure"),
     ("settings", "--settings"),
     ("budget.max_evaluations", "--max-evals"),
     ("budget.max_active_seconds", "--max-seconds"),

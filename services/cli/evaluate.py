@@ -188,7 +188,12 @@ def resolve(args: argparse.Namespace) -> tuple[Any, np.ndarray, int, str]:
                     # No database to look a name up in: the name is then simply unknown (FieldError).
             with (store.transaction() if store is not None else nullcontext()) as session:
                 scenario_dict = evaluation_scenario(
-                    session, mission, fields["turbulence"], fields.get("cost_weights"), fields["physics"]
+                    session,
+                    mission,
+                    fields["turbulence"],
+                    fields.get("cost_weights"),
+                    fields["physics"],
+                    fields.get("noise_objective"),
                 )
             gains = _parse_gains(source, store)
             seed = 0 if args.seed is None else args.seed
@@ -221,12 +226,16 @@ def handler(args: argparse.Namespace) -> int:
     turbulence = bool(scenario.turbulence.enabled)
     if args.json:
         print(json.dumps({"mission": scenario.mission.name, "turbulence": turbulence,
-                          "physics": scenario.physics.preset, "seed": seed,
+                          "physics": scenario.physics.preset,
+                          "noise_measure": scenario.noise_objective.measure, "seed": seed,
                           "scenario_key": scenario.key(), "gains": named(gains.tolist()), **ev.to_dict()},
                          indent=1))
         return 0
     turb = f"on (seed {seed})" if turbulence else "off"
-    print(f"mission {scenario.mission.name}, turbulence {turb}, physics {scenario.physics.preset}, {label}")
+    objective = scenario.noise_objective
+    measure = f", noise measure {objective.measure}" if objective.energetic else ""
+    physics = scenario.physics.preset
+    print(f"mission {scenario.mission.name}, turbulence {turb}, physics {physics}{measure}, {label}")
     print(f"gains {json.dumps(named(gains.tolist()))}")
     print(f"{'term':22s} {'raw':>14s} {'weighted':>10s}")
     for name, value in ev.terms.items():

@@ -45,6 +45,22 @@ class TraceView:
     step_s: float
     columns: dict[str, list[Any]]
     waypoints: list[list[float]]
+    mean_swl_db: float | None = None
+    mean_swl_energetic_db: float | None = None
+
+
+def swl_means(swl_db: np.ndarray) -> tuple[float | None, float | None]:
+    """The arithmetic and the energetic mean, 10 log10(mean 10^(L/10)), of a SWL series [dB].
+
+    The energetic one is what a sound level meter would average (energy, not decibels); for a
+    level that varies it is always the larger of the two.
+    """
+    finite = swl_db[np.isfinite(swl_db)]
+    if not finite.size:
+        return None, None
+    top = float(finite.max())  # factored out so 10^(L/10) cannot overflow
+    energetic = top + 10.0 * math.log10(float(np.mean(np.power(10.0, (finite - top) / 10.0))))
+    return float(np.mean(finite)), energetic
 
 
 @dataclass(frozen=True)
@@ -123,6 +139,8 @@ def trace_of(session: Session, evaluation_id: int, points: int, seed: int | None
     ]
     columns = {name: _rows(a, idx) for name, a in arrays.items()}
     columns["waypoint_index"] = [int(v) for v in arrays["waypoint_index"][idx]]
+    # The means of the whole series, not of the rows served.
+    mean_swl, energetic_swl = swl_means(np.asarray(arrays["swl_db"], dtype=float))
     return TraceView(
         evaluation_id=evaluation_id,
         seed=s,
@@ -130,6 +148,8 @@ def trace_of(session: Session, evaluation_id: int, points: int, seed: int | None
         step_s=float(t[1] - t[0]) * stride if n > 1 else 0.0,
         columns=columns,
         waypoints=waypoints,
+        mean_swl_db=mean_swl,
+        mean_swl_energetic_db=energetic_swl,
     )
 
 

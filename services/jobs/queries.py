@@ -87,6 +87,7 @@ def evaluation_scenario(
     turbulence: TurbulenceSpec | dict[str, Any],
     cost_weights: dict[str, float] | None,
     physics: PhysicsSpec | dict[str, Any] | str | None = None,
+    noise_objective: dict[str, Any] | str | None = None,
 ) -> dict[str, Any]:
     """The scenario of an evaluation, resolved by the study service's own rules.
 
@@ -108,6 +109,7 @@ def evaluation_scenario(
             "turbulence": turbulence,
             "physics": physics if physics is not None else "paper",
             "cost_weights": cost_weights,
+            "noise_objective": noise_objective,
             "budget": {"max_evaluations": 1},
         }
     )

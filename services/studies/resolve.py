@@ -103,7 +103,7 @@ def build_scenario(spec: StudySpec, session: Session | None = None) -> dict[str,
             ``cost_weights``.
     """
     from sim.missions import MISSION_NAMES, load_mission
-    from sim.params import CostWeights, Scenario
+    from sim.params import CostWeights, NoiseObjective, Scenario
 
     if isinstance(spec.mission, str):
         if spec.mission in MISSION_NAMES:
@@ -125,7 +125,19 @@ def build_scenario(spec: StudySpec, session: Session | None = None) -> dict[str,
     weights = CostWeights()
     if spec.cost_weights:
         weights = dataclasses.replace(weights, **spec.cost_weights)
-    return Scenario(mission=mission, turbulence=turbulence, cost_weights=weights, physics=physics).to_dict()
+    noise_objective = NoiseObjective()
+    if spec.noise_objective is not None:
+        try:
+            noise_objective = NoiseObjective(**spec.noise_objective.model_dump())
+        except FieldError as exc:
+            raise exc.within("noise_objective") from None
+    return Scenario(
+        mission=mission,
+        turbulence=turbulence,
+        cost_weights=weights,
+        physics=physics,
+        noise_objective=noise_objective,
+    ).to_dict()
 
 
 def scenario_key(scenario: dict[str, Any]) -> str:

@@ -28,6 +28,9 @@ Fields:
   ``{"preset": ..., "settings": {...}}`` whose settings are ``sim.params.PhysicsSettings`` parts
   (realistic preset only; tuples as lists), see ``docs/physics-realistic.md``.
 - ``cost_weights``: ``{term: weight}`` overrides of ``sim.params.CostWeights``.
+- ``noise_objective``: ``"p_norm"`` (the paper's noise term, default) or ``"energetic"`` (the
+  sound energy radiated over the flight, tilt-invariant), or ``{"measure": ..., "weight": w}``
+  (``sim.params.NoiseObjective``).
 - ``budget``: at least one of ``max_evaluations``, ``max_active_seconds``
   (active wall time summed across restarts) and ``target_cost``.
 - ``seed``, ``batch_size`` (candidates asked per generation; default: the
@@ -345,6 +348,15 @@ def physics_input(value: Any) -> Any:
     return {"preset": value} if isinstance(value, str) else value
 
 
+class NoiseObjectiveSpec(_Strict):
+    """What the cost's noise term measures (``sim.params.NoiseObjective``)."""
+
+    measure: Literal["p_norm", "energetic"] = "p_norm"
+    weight: float | None = Field(
+        None, ge=0, le=1e12, description="Weight of the energetic term [1/J] (default: the calibrated one)."
+    )
+
+
 class Budget(_Strict):
     """When a study stops: at least one limit must be given."""
 
@@ -386,6 +398,11 @@ class StudySpec(_Strict):
         description='"paper" (default) or "realistic", or {"preset": ..., "settings": {part: value}}.',
     )
     cost_weights: CostWeights | None = None
+    noise_objective: NoiseObjectiveSpec | None = Field(
+        None,
+        description='What the noise term measures: "p_norm" (the paper\'s, default) or "energetic" '
+        '(radiated sound energy), or {"measure": ..., "weight": ...}.',
+    )
     budget: Budget
     seed: int = Field(0, ge=0, le=SEED_MAX)
     batch_size: int | None = Field(None, ge=1, le=MAX_BATCH_SIZE)
@@ -413,6 +430,11 @@ class StudySpec(_Strict):
     @classmethod
     def _physics_name(cls, value: Any) -> Any:
         return physics_input(value)
+
+    @field_validator("noise_objective", mode="before")
+    @classmethod
+    def _noise_measure_name(cls, value: Any) -> Any:
+        return {"measure": value} if isinstance(value, str) else value
 
     @field_validator("warm_start")
     @classmethod

@@ -144,6 +144,12 @@ def _check_against_simulator(
         for name in ("t", "position", "velocity", "euler", "rpm", "thrust", "power", "swl_db"):
             assert tr[name] == np.asarray(getattr(trace, name)).tolist(), name
         assert tr["waypoint_index"] == [int(v) for v in trace.waypoint_index]
+        # The means are the kernel's own (whole series), whatever the rows served.
+        coarse = http.get(f"{API}/evaluations/{ev['id']}/trace?points=10&seed={seed}", headers=reader).json()
+        for t in (tr, coarse):
+            assert t["mean_swl_db"] == pytest.approx(trace.evaluation.metrics["mean_swl_db"], abs=1e-9)
+            want = trace.evaluation.indicators["mean_swl_energetic_db"]
+            assert t["mean_swl_energetic_db"] == pytest.approx(want, abs=1e-9)
         nm = ground_noise_map(trace, scenario.noise)
         got = http.get(f"{API}/evaluations/{ev['id']}/noise-map?seed={seed}", headers=reader).json()
         assert got["x"] == nm.x_m.tolist() and got["y"] == nm.y_m.tolist()

@@ -70,7 +70,7 @@ def test_cli_evaluate_realistic_json(capsys: pytest.CaptureFixture[str]) -> None
     out = json.loads(capsys.readouterr().out)
     assert out["physics"] == "realistic" and out["abort_reason"] == "attitude_divergence"
     assert set(out["indicators"]) == {"rpm_saturated_fraction", "tilt_limited_fraction", "min_altitude_m",
-                                      "mean_shaft_power_w"}
+                                      "mean_shaft_power_w", "mean_swl_energetic_db", "source_sound_energy_j"}
 
 
 @pytest.mark.parametrize(("argv", "message"), [

@@ -1,0 +1,92 @@
+"""The noise measure through the StudySpec and the CLI (the measure itself: tests/sim/test_noise_measures.py).
+
+``noise_objective`` resolves into the stored Scenario (and is absent for the paper's p-norm, so
+paper studies keep their scenario keys); a bad measure or weight is a FieldError naming the field,
+raised before anything is written; ``--noise-measure`` reaches ``evaluate`` and ``tune``.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from hushtune.errors import FieldError
+from services.cli import main
+from services.studies.resolve import build_scenario
+from services.studies.spec import parse_spec
+from sim.params import NoiseObjective, Scenario
+
+
+def _spec(**over: object) -> dict:
+    return {"name": "n", "algorithm": "random", "budget": {"max_evaluations": 2}, **over}
+
+
+def test_the_measure_resolves_into_the_scenario_and_the_paper_one_leaves_no_trace() -> None:
+    energetic = Scenario.from_dict(build_scenario(parse_spec(_spec(noise_objective="energetic"))))
+    assert energetic.noise_objective == NoiseObjective(measure="energetic")
+    weighted = build_scenario(parse_spec(_spec(noise_objective={"measure": "energetic", "weight": 5.0})))
+    assert Scenario.from_dict(weighted).noise_objective.weight == 5.0
+    plain = build_scenario(parse_spec(_spec()))
+    assert "noise_objective" not in plain
+    assert plain == build_scenario(parse_spec(_spec(noise_objective="p_norm")))
+
+
+@pytest.mark.parametrize(
+    ("value", "field"),
+    [
+        ("loudness", "noise_objective.measure"),
+        ({"measure": "p_norm", "weight": 2.0}, "noise_objective.weight"),
+        ({"measure": "energetic", "weight": -1}, "noise_objective.weight"),
+    ],
+)
+def test_bad_noise_objectives_name_their_field(value: object, field: str) -> None:
+    with pytest.raises(FieldError) as exc:
+        build_scenario(parse_spec(_spec(noise_objective=value)))
+    assert exc.value.field == field
+
+
+def test_cli_evaluate_with_the_energetic_measure(capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["evaluate", "--gains", "manual", "--mission", "training_composite", "--json"]
+    assert main([*argv, "--noise-measure", "energetic"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["noise_measure"] == "energetic"
+    # the calibration's target on its own baseline: the manual gains, training mission, no turbulence
+    assert out["terms"]["noise"] == pytest.approx(13.0, rel=1e-9)
+    assert out["raw"]["noise"] == pytest.approx(out["indicators"]["source_sound_energy_j"], rel=1e-12)
+    assert main(argv) == 0
+    paper = json.loads(capsys.readouterr().out)
+    assert paper["noise_measure"] == "p_norm" and paper["raw"]["noise"] != out["raw"]["noise"]
+    assert paper["indicators"]["mean_swl_energetic_db"] == out["indicators"]["mean_swl_energetic_db"]
+    assert main(["evaluate", "--gains", "manual", "--noise-measure", "loud"]) == 2
+    assert "--noise-measure" in capsys.readouterr().err
+
+
+def test_cli_tune_stores_the_measure_and_its_trials_cost_energy(
+    sqlite_url: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from services.store import Store
+    from services.store.models import Study, Trial
+
+    argv = ["tune", "--algorithm", "random", "--max-evals", "3", "--noise-measure", "energetic",
+            "--db", sqlite_url, "--workers", "1", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    result = json.loads(capsys.readouterr().out)
+    store = Store(sqlite_url)
+    try:
+        with store.transaction() as s:
+            study = s.get(Study, result["study_id"])
+            assert study is not None and study.scenario["noise_objective"]["measure"] == "energetic"
+            scenario = Scenario.from_dict(study.scenario)
+            trials = [(list(t.gains), t.seed, t.noise) for t in s.query(Trial).filter_by(study_id=study.id)]
+    finally:
+        store.dispose()
+    # every trial's noise term is the energetic one: flown again here, the same number exactly
+    import numpy as np
+
+    from sim.engine import evaluate
+
+    paper = scenario.replace(noise_objective=NoiseObjective())
+    for gains, seed, noise in trials:
+        assert evaluate(np.array([gains]), scenario, [seed])[0].terms["noise"] == noise
+        assert evaluate(np.array([gains]), paper, [seed])[0].terms["noise"] != noise
