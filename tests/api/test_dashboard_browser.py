@@ -234,6 +234,10 @@ def test_every_view_draws_its_data_in_chromium(  # type: ignore[no-untyped-def]
         # when they were scrolled to.
         assert len(titles) >= 9 and all(t for _, t in titles), titles
         assert "cost" in page.text_content("#rp-status")
+        # The energetic mean SWL beside the arithmetic one: in the SWL chart's title and the table.
+        swl_title = page.text_content("#plot-swl .gtitle")
+        assert "mean SWL" in swl_title and "energetic" in swl_title and "undefined" not in swl_title
+        assert "energetic mean source SWL" in page.text_content("#rp-indicators")
         shots.take("replay")
 
         # 420 px: every view fits the viewport.
