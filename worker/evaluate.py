@@ -2,7 +2,9 @@
 
 JSON in (scenario dict, gains, seeds), JSON out, in input order:
 
-- ``evaluation``: ``evaluate_payload`` returns ``Evaluation.to_dict()`` per candidate;
+- ``evaluation``: ``evaluate_payload`` returns ``Evaluation.to_dict()`` per candidate; a scenario-set
+  payload ``{"scenario_set": ScenarioSet.to_dict()}`` returns ``sim.scenario_set.evaluate_set``'s
+  aggregate per candidate instead (the same keys, plus ``scenarios``: the per-scenario costs);
 - ``flight``: ``flight_payload`` returns ``{"evaluation", "trace", "noise_map"}`` for ONE
   candidate (arrays in the ``hushtune.codec`` format; docs/contracts.md, "Flight product").
 
@@ -60,6 +62,18 @@ def _scenario(canonical: str) -> Any:
     return Scenario.from_dict(json.loads(canonical))
 
 
+@lru_cache(maxsize=8)
+def _scenario_set(canonical: str) -> Any:
+    from sim.scenario_set import SET_KEY, ScenarioSet
+
+    return ScenarioSet.from_dict(json.loads(canonical)[SET_KEY])
+
+
+def is_scenario_set(scenario: dict[str, Any]) -> bool:
+    """Whether a payload's scenario is a scenario set (``{"scenario_set": ...}``)."""
+    return "scenario_set" in scenario
+
+
 def _injected_failures() -> set[int]:
     raw = os.environ.get(FAULT_ENV, "").strip()
     return {int(s) for s in raw.split(",") if s.strip()} if raw else set()
@@ -71,12 +85,13 @@ def evaluate_payload(
     """Simulate a batch: ``sim.engine.evaluate`` on JSON input, JSON output.
 
     Args:
-        scenario: ``Scenario.to_dict()``.
+        scenario: ``Scenario.to_dict()``, or ``{"scenario_set": ScenarioSet.to_dict()}``.
         gains: B lists of 15 gains.
         seeds: B seeds.
 
     Returns:
-        ``Evaluation.to_dict()`` per candidate, in input order.
+        ``Evaluation.to_dict()`` per candidate, in input order (for a set: its aggregate,
+        ``sim.scenario_set.evaluate_set``).
 
     Raises:
         ValueError: mismatched lengths (or what ``sim.engine.evaluate`` raises).
@@ -89,6 +104,11 @@ def evaluate_payload(
     if len(gains) != len(seeds):
         raise ValueError(f"gains and seeds must have the same length, got {len(gains)} and {len(seeds)}")
     _raise_injected(seeds)
+    if is_scenario_set(scenario):
+        from sim.scenario_set import evaluate_set
+
+        sset = _scenario_set(json.dumps(scenario, sort_keys=True))
+        return evaluate_set(np.asarray(gains, dtype=np.float64), sset, np.asarray(seeds, dtype=np.int64))
     scen = _scenario(json.dumps(scenario, sort_keys=True))
     results = evaluate(np.asarray(gains, dtype=np.float64), scen, np.asarray(seeds, dtype=np.int64))
     return [r.to_dict() for r in results]

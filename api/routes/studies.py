@@ -11,8 +11,10 @@ from api.deps import AuthFirstRoute, OwnedStudy, ReadKey, SettingsDep, StoreDep,
 from api.errors import TooMany
 from api.limits import SlotStream, StreamSlots
 from api.present.events import study_stream
+from api.present.scenarios import trial_scenarios_public
 from api.present.studies import best_public, convergence_public, study_public, study_summary
 from api.schemas.common import NotePatch
+from api.schemas.scenarios import TrialScenariosPublic
 from api.schemas.studies import (
     BestPublic,
     ConvergencePublic,
@@ -29,6 +31,7 @@ from services.store.db import Store
 from services.studies import results
 from services.studies import service as studies
 from services.studies.convergence import convergence
+from services.studies.scenario_results import trial_scenarios
 from services.studies.spec import ALGORITHMS, StudySpec
 
 router = APIRouter(prefix="/studies", tags=["studies"], route_class=AuthFirstRoute)
@@ -162,6 +165,21 @@ def get_best(study_id: StudyId, store: StoreDep, principal: ReadKey) -> BestPubl
     """Best gains and their cost decomposition beside the study's stored baseline (its warm start)."""
     with store.transaction() as session:
         return best_public(results.best_against_baseline(session, study_id))
+
+
+@router.get("/{study_id}/scenarios", response_model=TrialScenariosPublic)
+def get_scenarios(
+    study_id: StudyId,
+    store: StoreDep,
+    principal: ReadKey,
+    trial: Annotated[
+        int | None, Query(ge=0, le=INT32_MAX, description="A trial number (default: the best trial).")
+    ] = None,
+) -> TrialScenariosPublic:
+    """A scenario-set study's trial (default: the best): every scenario's cost, weight and terms, and
+    the held-out report once the study has ended (409 for a one-scenario study)."""
+    with store.transaction() as session:
+        return trial_scenarios_public(trial_scenarios(session, study_id, trial))
 
 
 @router.get(

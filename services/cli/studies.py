@@ -1,4 +1,4 @@
-"""``hushtune studies list|show|pause|resume|cancel|note``: inspect, control and annotate studies."""
+"""``hushtune studies list|show|pause|resume|cancel|note|scenarios``: inspect, control, annotate studies."""
 
 from __future__ import annotations
 
@@ -34,6 +34,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_db_argument(note)
     note.add_argument("--json", action="store_true")
     note.set_defaults(func=_note)
+    scen = sub.add_parser(
+        "scenarios",
+        help="per-scenario costs of a trial (default: the best) of a scenario-set study, held-out report",
+    )
+    scen.add_argument("study_id", type=row_id)
+    scen.add_argument(
+        "--trial", type=int_in(0, 2**31 - 1), default=None, help="a trial number (default: the best)"
+    )
+    add_db_argument(scen)
+    scen.add_argument("--json", action="store_true")
+    scen.set_defaults(func=_scenarios)
 
 
 def _row(study: Any) -> dict[str, Any]:
@@ -91,6 +102,7 @@ def _show(args: argparse.Namespace) -> int:
         row = _row(study)
         row["note"] = study.note or ""
         row["spec"] = study.spec
+        held = study.heldout
     result = report_data(store, args.study_id)
     row["best"] = (
         None
@@ -104,6 +116,8 @@ def _show(args: argparse.Namespace) -> int:
     )
     keys = ("baseline", "baseline_seed", "baseline_status", "baseline_note", "baseline_cost")
     row["baseline"] = {k: result[k] for k in keys}
+    if held is not None:
+        row["heldout"] = {k: held.get(k) for k in ("trial_number", "summary", "error")}
     if args.json:
         print(json.dumps(row, indent=2))
     else:
@@ -113,7 +127,7 @@ def _show(args: argparse.Namespace) -> int:
             if key == "note":
                 lines = value.splitlines()
                 value = "\n".join([*lines[:1], *(f"{'':18}{line}" for line in lines[1:])])
-            if key not in ("spec", "best", "baseline", "stop_reason", "error") and value != "":
+            if key not in ("spec", "best", "baseline", "stop_reason", "error", "heldout") and value != "":
                 print(f"{key:>16}: {value}")
         if row["best"]:
             print(f"{'best trial':>16}: #{row['best']['number']} cost {row['best']['cost']:.6g}")
@@ -125,6 +139,46 @@ def _show(args: argparse.Namespace) -> int:
             else:
                 cost, seed = base["baseline_cost"], base["baseline_seed"]
                 print(f"{'baseline':>16}: {base['baseline']} cost {cost:.6g} (seed {seed})")
+        if row.get("heldout"):
+            print(f"{'held-out':>16}: {_heldout_line(row['heldout'])}")
+    return 0
+
+
+def _heldout_line(held: dict[str, Any]) -> str:
+    if held.get("summary") is None:
+        return f"trial #{held['trial_number']} failed: {held.get('error')}"
+    sm = held["summary"]
+    return (f"trial #{held['trial_number']} over {int(sm['n'])} scenarios: mean {sm['mean']:.6g}, "
+            f"CVaR90 {sm['cvar90']:.6g}, worst {sm['worst']:.6g}")
+
+
+def _scenarios(args: argparse.Namespace) -> int:
+    """Print a trial's per-scenario decomposition: the same read as ``GET /studies/{id}/scenarios``."""
+    from dataclasses import asdict
+
+    from services.studies.scenario_results import trial_scenarios
+
+    store = open_database(settings_for(args).database_url)
+    with store.transaction() as s:
+        # StudyNotFound / NoScenarioSet / TrialNotFound: one line, exit 2 (services.cli.main).
+        found = trial_scenarios(s, args.study_id, args.trial)
+    if args.json:
+        print(json.dumps(asdict(found), indent=2))
+        return 0
+    agg = ", ".join(f"{k} {v}" for k, v in found.aggregate.items())
+    crn = "common random numbers" if found.common_random_numbers else "seeds per trial"
+    print(f"study {found.study_id}: {found.n_scenarios} scenarios, aggregate {agg}, {crn}")
+    sm = found.summary
+    print(
+        f"trial #{found.trial_number}: cost {found.cost:.6g} (mean {sm['mean']:.6g}, "
+        f"CVaR90 {sm['cvar90']:.6g}, worst {sm['worst']:.6g})"
+    )
+    print(f"{'#':>4}  {'seed':>10}  {'cost':>12}  {'weight':>7}  {'abort':<16}label")
+    for c in found.scenarios:
+        abort = c.abort_reason or "-"
+        print(f"{c.index:>4}  {c.seed:>10}  {c.cost:>12.6g}  {c.weight:>7.4f}  {abort:<16}{c.label}")
+    if found.heldout is not None:
+        print(f"held-out: {_heldout_line(found.heldout)}")
     return 0
 
 

@@ -197,6 +197,12 @@ class Study(Base):
     baseline: Mapped[dict[str, Any] | None] = mapped_column(JSON)
     # The owner's free-text note (migration 0004): what the study was for, what was learnt.
     note: Mapped[str] = mapped_column(Text, default="", server_default="")
+    # A scenario-set study (migration 0009): {"train": ScenarioSet.to_dict(), "heldout": ... | None},
+    # resolved once at creation (services.studies.scenario_sets); NULL for a one-scenario study.
+    scenario_set: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    # The held-out report, written once when the study ends: the best gains flown over the held-out
+    # set ({"trial_id", "trial_number", "gains", "summary", "evaluation"}; or "error").
+    heldout: Mapped[dict[str, Any] | None] = mapped_column(JSON)
     created_at: Mapped[dt.datetime] = mapped_column(UTCDateTime, default=utcnow)
     started_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime)
     updated_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime, default=utcnow, onupdate=utcnow)
@@ -281,6 +287,10 @@ class Trial(_EvaluationColumns, Base):
     completed_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime)
     # Active study seconds (summed across restarts) when the trial finished: convergence vs wall time.
     elapsed_s: Mapped[float | None] = mapped_column(Double)
+    # A scenario-set study's per-scenario decomposition (migration 0009): [{"entry", "seed", "cost",
+    # "terms", "abort_reason", "weight"}] in the set's order; NULL otherwise. Deferred: the trial
+    # table never loads it.
+    scenario_results: Mapped[list[dict[str, Any]] | None] = mapped_column(JSON, deferred=True)
 
     __table_args__ = (
         UniqueConstraint("study_id", "number", name="uq_trials_study_id_number"),

@@ -14,6 +14,13 @@ only when turbulence is on with ``seed_mode="per_evaluation"``. With the study's
 Only ``per_trial`` seeding through turbulence is not: every trial flies its own gusts, and its
 study has no cache at all.
 
+Scenario sets (``services.studies.scenario_sets``): a candidate's result is the aggregate over
+every scenario of the set, so it is a function of the gains alone exactly when every scenario
+is. With common random numbers (the default) each scenario flies its listed seeds whatever the
+trial, so the set is deterministic and the cache keys on ``(gains, set key, None)``. Without
+them each trial draws its own gusts from its trial seed: the set is deterministic only when no
+entry has turbulence (each seed then ignored), otherwise the study has no cache.
+
 The key is ``(gains as float64 bytes, scenario key, effective seed)``, the effective seed being
 None when the seed is ignored. Bytes, not a tolerance: only a candidate identical to the last bit
 is the same evaluation (the optimizers' candidates round-trip exactly through the JSON of

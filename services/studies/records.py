@@ -37,6 +37,7 @@ def evaluation_columns(evaluation: dict[str, Any]) -> dict[str, Any]:
     cols["raw_terms"] = evaluation.get("raw")
     cols["abort_reason"] = evaluation.get("abort_reason")
     cols["eval_wall_time_s"] = _float(evaluation.get("wall_time_s"))
+    cols["scenario_results"] = evaluation.get("scenarios")  # a scenario set's decomposition, else None
     return cols
 
 
@@ -49,8 +50,11 @@ RESULT_COLUMNS: tuple[str, ...] = ("cost", *TERM_NAMES, *METRIC_NAMES, "raw_term
 
 
 def stored_result(trial: Trial) -> dict[str, Any]:
-    """The result columns of a stored trial, as `evaluation_columns` wrote them."""
-    return {name: getattr(trial, name) for name in RESULT_COLUMNS}
+    """The result columns of a stored trial, as `evaluation_columns` wrote them (and its
+    per-scenario decomposition, a deferred column: ``trial`` must be attached)."""
+    out = {name: getattr(trial, name) for name in RESULT_COLUMNS}
+    out["scenario_results"] = trial.scenario_results
+    return out
 
 
 def complete_trial(
@@ -68,6 +72,8 @@ def complete_cached(study: Study, trial: Trial, result: dict[str, Any], origin_i
     Returns False (and writes nothing) if the trial is already final.
     """
     cols = {name: result[name] for name in RESULT_COLUMNS}
+    if result.get("scenario_results") is not None:
+        cols["scenario_results"] = result["scenario_results"]
     cols["eval_wall_time_s"] = None
     if not _complete(study, trial, cols, None):
         return False

@@ -61,7 +61,7 @@ from services.liveness import process_name
 from services.store.db import Store, StoreError, StoreUnavailable
 from services.store.models import Study, Trial, utcnow
 from services.studies import lease as leases
-from services.studies import records
+from services.studies import records, scenario_sets
 from services.studies.cache import EvaluationCache, deterministic, seed_matters
 from services.studies.generation import (
     Action,
@@ -75,7 +75,14 @@ from services.studies.generation import (
     Slot,
     SlotState,
 )
-from services.studies.sharing import BASELINE_PREFIX, SharedExecutor, baseline_key, key_id, trial_key
+from services.studies.sharing import (
+    BASELINE_PREFIX,
+    SharedExecutor,
+    baseline_key,
+    heldout_key,
+    key_id,
+    trial_key,
+)
 from services.studies.spec import StudySpec, parse_spec
 
 log = logging.getLogger(__name__)
@@ -130,6 +137,8 @@ class _Ctx:
     optimizer: Any
     cache: EvaluationCache | None = None
     """The study's evaluation cache (None: its scenario is not deterministic)."""
+    heldout: dict[str, Any] | None = None
+    """The held-out payload, flown once on the best gains when the study ends (None: none)."""
     mark: float = field(default_factory=time.monotonic)
     session_done: int = 0
     session_started: float = field(default_factory=time.monotonic)
@@ -361,15 +370,30 @@ class Scheduler:
                 seed=int(study.seed),
                 warm_start=study.warm_start_gains,
             )
-        ctx = _Ctx(study_id=study.id, spec=spec, scenario=study.scenario, optimizer=optimizer)
-        if self.evaluation_cache and deterministic(study.scenario, spec.turbulence.seeding):
-            ctx.cache = self._load_cache(s, study)
+        stored_set = study.scenario_set
+        if stored_set is None:
+            ctx = _Ctx(study_id=study.id, spec=spec, scenario=study.scenario, optimizer=optimizer)
+            if self.evaluation_cache and deterministic(study.scenario, spec.trial_seeding):
+                ctx.cache = self._load_cache(s, study, study.scenario_key, seed_matters(study.scenario))
+            return ctx
+        # A scenario set: every trial flies the training set; deterministic unless each trial
+        # draws its own gusts (services.studies.cache, "scenario sets").
+        ctx = _Ctx(
+            study_id=study.id,
+            spec=spec,
+            scenario=scenario_sets.payload(stored_set),
+            optimizer=optimizer,
+            heldout=scenario_sets.heldout_payload(stored_set),
+        )
+        matters = scenario_sets.seed_matters(stored_set)
+        if self.evaluation_cache and (not matters or spec.trial_seeding == Seeding.COMMON):
+            ctx.cache = self._load_cache(s, study, scenario_sets.set_key(stored_set), matters)
         return ctx
 
     @staticmethod
-    def _load_cache(s: Any, study: Study) -> EvaluationCache:
+    def _load_cache(s: Any, study: Study, key: str, matters: bool) -> EvaluationCache:
         """The study's evaluation cache, rebuilt from its simulated complete trials."""
-        cache = EvaluationCache(study.scenario_key, seed_matters=seed_matters(study.scenario))
+        cache = EvaluationCache(key, seed_matters=matters)
         rows = s.execute(
             select(Trial.id, Trial.gains, Trial.seed)
             .where(
@@ -412,6 +436,7 @@ class Scheduler:
                 self._tell(s, study, ctx, rows)
                 rows = []
             fresh = not rows
+            heldout_for: tuple[int, int, list[float]] | None = None
             if fresh:
                 reason = self._budget_reason(study)
                 n = self._ask_size(study, ctx)
@@ -424,6 +449,12 @@ class Scheduler:
                     study.error = self._failure_reason(s, study)
                     self._finish(s, study, StudyStatus.FAILED, reason)
                     return Driven.FAILED
+                elif reason is not None and ctx.heldout is not None and study.heldout is None \
+                        and study.best_trial_id is not None:
+                    # The study has ended: only now is its held-out set flown, on the best gains.
+                    best = s.get(Trial, study.best_trial_id)
+                    assert best is not None
+                    heldout_for = (best.id, best.number, [float(g) for g in best.gains])
                 elif reason is not None:
                     self._finish(s, study, StudyStatus.COMPLETED, reason)
                     return Driven.COMPLETED
@@ -431,12 +462,53 @@ class Scheduler:
                     gen = self._ask(s, study, ctx, n)
             else:
                 gen = self._resumed(s, study, ctx, rows)
-            if study.baseline is None and baseline_key(study.id) not in gen:
+            if heldout_for is None and study.baseline is None and baseline_key(study.id) not in gen:
                 gen.add(self._baseline_slot(study, ctx, gen))
+        if heldout_for is not None:
+            return self._fly_heldout(ctx, *heldout_for)
         if not fresh:  # resumed mid-generation: keep what is final, adopt what still runs, re-send the rest
             self._adopt(ctx, gen)
         self._send(ctx, gen, mark=not fresh)
         return self._evaluate(ctx, gen)
+
+    def _fly_heldout(self, ctx: _Ctx, trial_id: int, number: int, gains: list[float]) -> Driven | None:
+        """Fly the best gains over the held-out set (the study has ended) and store the report.
+
+        Retried like a trial (``max_attempts`` dispatches, each within ``batch_deadline_s``); the
+        lease is renewed meanwhile, and a pause, cancel or stop ends the wait (the next driver flies
+        it again). Returns a stop reason, or None once ``studies.heldout`` is written (the next
+        step then finishes the study).
+        """
+        assert ctx.heldout is not None
+        key = heldout_key(ctx.study_id)
+        result: dict[str, Any] | None = None
+        error = "not evaluated"
+        for _ in range(self.max_attempts):
+            assigned = self.shared.submit(ctx.heldout, [(key, gains, 0)], 1)
+            deadline = time.monotonic() + self.batch_deadline_s
+            last_beat = time.monotonic()
+            outcome = None
+            while outcome is None and time.monotonic() < deadline:
+                outcomes = self.shared.pump(min(self._heartbeat_every, DISPATCH_EVERY_S))
+                outcome = next((o for o in outcomes if o.key == key), None)
+                if self.stop_event.is_set() or time.monotonic() - last_beat >= self._heartbeat_every:
+                    stop = self._step_control(ctx)
+                    last_beat = time.monotonic()
+                    if stop is not None:
+                        self.shared.forget_own()
+                        return stop
+            if outcome is None:
+                self.shared.forget(assigned.values())
+                error = f"no result within {self.batch_deadline_s:g} s"
+                continue
+            if outcome.result is not None:
+                result = outcome.result
+                break
+            error = outcome.error or "unknown error"
+        with self.store.transaction(write=True) as s:
+            study = self._fence(s, ctx)
+            study.heldout = scenario_sets.heldout_record(trial_id, number, gains, result, error)
+        return None
 
     def _baseline_slot(self, study: Study, ctx: _Ctx, gen: Generation | None) -> Slot:
         """The study's baseline: its warm start (or the manual gains) with trial 0's seed.
@@ -448,7 +520,7 @@ class Scheduler:
 
         warm = study.warm_start_gains
         gains = [float(g) for g in (warm if warm is not None else MANUAL_GAINS)]
-        seed = trial_seed(int(study.seed), 0, ctx.spec.turbulence.seeding)
+        seed = trial_seed(int(study.seed), 0, ctx.spec.trial_seeding)
         origin = None
         if ctx.cache is not None and gen is not None:
             mine = ctx.cache.key(gains, seed)
@@ -624,7 +696,7 @@ class Scheduler:
         if X.shape != (n, N_GAINS) or not np.isfinite(X).all():
             raise ValueError(f"optimizer returned candidates of shape {X.shape} (expected ({n}, {N_GAINS}))")
         generation = study.generation + 1
-        seeding = ctx.spec.turbulence.seeding
+        seeding = ctx.spec.trial_seeding
         now = utcnow()
         deadline_at = now + dt.timedelta(seconds=self.batch_deadline_s)
         rows: list[dict[str, Any]] = [

@@ -26,6 +26,7 @@ from services.store import queries
 from services.store.models import FINAL_STUDY_STATUSES, FINAL_TRIAL_STATUSES, Controller, Study, Trial, utcnow
 from services.studies.records import fail_trial, store_best_controller
 from services.studies.resolve import build_scenario, resolve_warm_start, scenario_key
+from services.studies.scenario_sets import build_scenario_set
 from services.studies.spec import StudySpec, check_note, parse_spec
 
 
@@ -132,6 +133,7 @@ def create_study(
         if owner_key_id is not None and not admin and campaign.owner_key_id != owner_key_id:
             raise FieldError("campaign_id", f"campaign {spec.campaign_id} belongs to another API key")
     scenario = build_scenario(spec, session)
+    scenario_set = build_scenario_set(spec, session)
     warm = resolve_warm_start(spec, session)
     if check_settings:
         check_optimizer(spec, warm)
@@ -141,6 +143,7 @@ def create_study(
         spec=spec.model_dump(mode="json"),
         scenario=scenario,
         scenario_key=scenario_key(scenario),
+        scenario_set=scenario_set,
         seed=spec.seed,
         batch_size=spec.effective_batch_size,
         status=StudyStatus.QUEUED,

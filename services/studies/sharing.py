@@ -25,7 +25,9 @@ TRIAL_PREFIX = "trial:"
 """Executor keys of trials: ``trial:<trial id>``."""
 BASELINE_PREFIX = "baseline:"
 """Executor key of a study's baseline: ``baseline:<study id>``."""
-STUDY_PREFIXES: tuple[str, ...] = (TRIAL_PREFIX, BASELINE_PREFIX)
+HELDOUT_PREFIX = "heldout:"
+"""Executor key of a study's held-out evaluation (its best gains, once it ended): ``heldout:<study id>``."""
+STUDY_PREFIXES: tuple[str, ...] = (TRIAL_PREFIX, BASELINE_PREFIX, HELDOUT_PREFIX)
 
 
 def trial_key(trial_id: int) -> str:
@@ -36,6 +38,11 @@ def trial_key(trial_id: int) -> str:
 def baseline_key(study_id: int) -> str:
     """The executor key of study ``study_id``'s baseline."""
     return f"{BASELINE_PREFIX}{study_id}"
+
+
+def heldout_key(study_id: int) -> str:
+    """The executor key of study ``study_id``'s held-out evaluation."""
+    return f"{HELDOUT_PREFIX}{study_id}"
 
 
 def key_id(key: str) -> int:

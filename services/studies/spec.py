@@ -30,6 +30,11 @@ Fields:
 - ``cost_weights``: ``{term: weight}`` overrides of ``sim.params.CostWeights``.
 - ``budget``: at least one of ``max_evaluations``, ``max_active_seconds``
   (active wall time summed across restarts) and ``target_cost``.
+- ``scenarios``: a scenario set (``ScenarioSetSpec``): a list of entries ``{mission, physics,
+  wind, turbulence, seeds}`` (each left-out part is the study's own) or ``{"generate": {"seeds": K,
+  "missions": [...], "winds": [...], "turbulence": [...]}}``, with ``aggregate`` (``mean``,
+  ``cvar`` + ``alpha``, ``worst``, ``quantile`` + ``q``), ``common_random_numbers`` (default
+  true) and ``heldout`` scenarios for the final report (docs/robust.md). Null: one scenario.
 - ``seed``, ``batch_size`` (candidates asked per generation; default: the
   algorithm's population, else 8).
 
@@ -363,6 +368,181 @@ class Budget(_Strict):
         return self
 
 
+MAX_SCENARIOS = 256
+"""Most scenarios (entry x seed pairs) in a scenario set, training or held-out."""
+MAX_SET_ENTRIES = 64
+"""Most entries of a scenario set (each is one batched kernel call per task)."""
+MAX_SET_SEEDS = 256
+"""Most seeds of one entry (or ``generate.seeds``)."""
+MAX_GENERATOR_ITEMS = 16
+"""Most missions, winds or turbulence intensities listed by a generator."""
+RISK_RULES = ("mean", "cvar", "worst", "quantile")
+"""The aggregates of a scenario set (``sim.risk.RISK_RULES``)."""
+DEFAULT_CVAR_ALPHA = 0.9
+SetIntensity = Literal["off", "light", "moderate", "severe"]
+"""A scenario's turbulence: off, or on at a MIL-F-8785C intensity (W20 = 15, 30, 45 kt)."""
+SetSeed = Annotated[int, Field(ge=0, le=SEED_MAX)]
+SetMission = MissionName | list[WaypointSpec] | MissionWaypoints
+
+
+class WindSpec(_Strict):
+    """A steady mean wind of the realistic preset: speed at 6 m [m/s], direction it blows from [deg]."""
+
+    speed_m_s: float = Field(ge=0.0, le=30.0)
+    from_deg: float = Field(0.0, ge=0.0, le=360.0)
+
+
+def _entry_inputs(data: Any) -> Any:
+    if isinstance(data, dict):
+        data = dict(data)
+        if "mission" in data and data["mission"] is not None:
+            data["mission"] = mission_input(data["mission"])
+        if "physics" in data and data["physics"] is not None:
+            data["physics"] = physics_input(data["physics"])
+    return data
+
+
+class ScenarioEntrySpec(_Strict):
+    """One entry of a scenario set; what it leaves out is the study's own (mission, physics, turbulence).
+
+    Its scenarios are one per seed; ``seeds`` defaults to ``[study seed]``.
+    """
+
+    mission: SetMission | None = None
+    physics: PhysicsSpec | None = None
+    wind: WindSpec | None = Field(None, description="A steady wind (realistic physics only).")
+    turbulence: SetIntensity | None = Field(
+        None, description="off, light, moderate or severe (null: the study's)."
+    )
+    seeds: list[SetSeed] | None = Field(None, min_length=1, max_length=MAX_SET_SEEDS)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _inputs(cls, data: Any) -> Any:
+        return _entry_inputs(data)
+
+    @field_validator("mission")
+    @classmethod
+    def _check_mission(cls, value: Any) -> Any:
+        return check_waypoint_count(value)
+
+
+class ScenarioGeneratorSpec(_Strict):
+    """``seeds`` (K) consecutive seeds from ``first_seed`` x ``missions`` x ``winds`` x ``turbulence``.
+
+    Each (mission, wind, turbulence) combination is one entry with the K seeds; a list left out
+    is the study's own value (one element).
+    """
+
+    seeds: int = Field(ge=1, le=MAX_SET_SEEDS)
+    first_seed: int = Field(0, ge=0, le=SEED_MAX - MAX_SET_SEEDS)
+    missions: list[SetMission] | None = Field(None, min_length=1, max_length=MAX_GENERATOR_ITEMS)
+    winds: list[WindSpec | None] | None = Field(None, min_length=1, max_length=MAX_GENERATOR_ITEMS)
+    turbulence: list[SetIntensity | None] | None = Field(None, min_length=1, max_length=MAX_GENERATOR_ITEMS)
+    physics: PhysicsSpec | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _inputs(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            data = dict(data)
+            if isinstance(data.get("missions"), list):
+                data["missions"] = [mission_input(m) for m in data["missions"]]
+            if data.get("physics") is not None:
+                data["physics"] = physics_input(data["physics"])
+        return data
+
+    @field_validator("missions")
+    @classmethod
+    def _check_missions(cls, value: Any) -> Any:
+        for m in value or []:
+            check_waypoint_count(m)
+        return value
+
+    def expand(self) -> list[ScenarioEntrySpec]:
+        """The entries this generator stands for (missions outermost, then winds, then turbulence)."""
+        seeds = list(range(self.first_seed, self.first_seed + self.seeds))
+        missions: list[SetMission | None] = [*self.missions] if self.missions else [None]
+        return [
+            ScenarioEntrySpec(mission=m, physics=self.physics, wind=w, turbulence=t, seeds=seeds)
+            for m in missions
+            for w in (self.winds or [None])
+            for t in (self.turbulence or [None])
+        ]
+
+
+def _set_input(data: Any) -> Any:
+    """A bare list of entries stands for ``{"entries": [...]}``."""
+    return {"entries": data} if isinstance(data, list) else data
+
+
+class _ScenarioList(_Strict):
+    """Entries given one by one, or a generator: exactly one of the two."""
+
+    entries: list[ScenarioEntrySpec] | None = Field(None, min_length=1, max_length=MAX_SET_ENTRIES)
+    generate: ScenarioGeneratorSpec | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _listed(cls, data: Any) -> Any:
+        return _set_input(data)
+
+    @model_validator(mode="after")
+    def _one_form(self) -> Any:
+        if (self.entries is None) == (self.generate is None):
+            raise ValueError("give either entries (a list) or generate (a generator), not both or neither")
+        entries = self.expanded()
+        if len(entries) > MAX_SET_ENTRIES:
+            raise ValueError(f"the generator makes {len(entries)} entries; at most {MAX_SET_ENTRIES}")
+        n = sum(len(e.seeds or [0]) for e in entries)
+        if n > MAX_SCENARIOS:
+            raise ValueError(f"{n} scenarios (entries x seeds); at most {MAX_SCENARIOS}")
+        return self
+
+    def expanded(self) -> list[ScenarioEntrySpec]:
+        """The entries, a generator's expanded."""
+        return list(self.entries) if self.entries is not None else self.generate.expand()  # type: ignore[union-attr]
+
+
+class HeldOutSpec(_ScenarioList):
+    """Scenarios for the final report: flown on the best trial once the study ends, never before."""
+
+
+class ScenarioSetSpec(_ScenarioList):
+    """A study's scenario set: every candidate is flown over all of it; its costs are aggregated.
+
+    ``aggregate``: ``mean``, ``cvar`` (at ``alpha``, default 0.9), ``worst`` or ``quantile`` (at
+    ``q``). ``common_random_numbers`` (default true): every candidate flies the listed seeds;
+    false: each trial draws its own seeds from its trial seed. ``heldout``: scenarios evaluated on
+    the best gains once the study has ended (never seen by the optimizer).
+    """
+
+    aggregate: Literal["mean", "cvar", "worst", "quantile"] = "mean"
+    alpha: float | None = Field(None, ge=0.0, lt=1.0, description="CVaR level (cvar only; default 0.9).")
+    q: float | None = Field(None, ge=0.0, le=1.0, description="Quantile level (quantile only; required).")
+    common_random_numbers: bool = True
+    heldout: HeldOutSpec | None = None
+
+    @model_validator(mode="after")
+    def _levels(self) -> ScenarioSetSpec:
+        if self.alpha is not None and self.aggregate != "cvar":
+            raise ValueError(f"alpha is the level of aggregate 'cvar', not {self.aggregate!r}")
+        if self.q is not None and self.aggregate != "quantile":
+            raise ValueError(f"q is the level of aggregate 'quantile', not {self.aggregate!r}")
+        if self.aggregate == "quantile" and self.q is None:
+            raise ValueError("aggregate 'quantile' needs q (in [0, 1])")
+        return self
+
+    def risk(self) -> dict[str, Any]:
+        """The ``sim.risk.Risk.to_dict()`` of the aggregate."""
+        out: dict[str, Any] = {"rule": self.aggregate}
+        if self.aggregate == "cvar":
+            out["alpha"] = DEFAULT_CVAR_ALPHA if self.alpha is None else self.alpha
+        if self.aggregate == "quantile":
+            out["q"] = self.q
+        return out
+
+
 class StudySpec(_Strict):
     """A study as submitted (see the module docstring for every field)."""
 
@@ -391,6 +571,24 @@ class StudySpec(_Strict):
     batch_size: int | None = Field(None, ge=1, le=MAX_BATCH_SIZE)
     failure_penalty: float = Field(1e6, gt=0, le=1e12)
     campaign_id: DbId | None = None
+    scenarios: ScenarioSetSpec | None = Field(
+        None,
+        description="A scenario set (entries or a generator) with its aggregate; null: the one scenario "
+        "of mission, physics and turbulence (docs/robust.md).",
+    )
+
+    @field_validator("scenarios", mode="before")
+    @classmethod
+    def _scenario_list(cls, value: Any) -> Any:
+        return _set_input(value)
+
+    @property
+    def trial_seeding(self) -> str:
+        """How trial seeds follow from the study seed (``turbulence.seeding``; for a scenario set,
+        ``common`` with common random numbers, else ``per_trial``)."""
+        if self.scenarios is not None:
+            return "common" if self.scenarios.common_random_numbers else "per_trial"
+        return self.turbulence.seeding
 
     @field_validator("algorithm")
     @classmethod
@@ -523,6 +721,11 @@ def check_settings(spec: StudySpec) -> None:
     """
     from services.optimizers import optimizer_class
 
+    if spec.scenarios is not None and spec.turbulence.seeding != "common":
+        raise FieldError(
+            "turbulence.seeding",
+            "a scenario set lists its own seeds; use scenarios.common_random_numbers instead",
+        )
     cls = optimizer_class(spec.algorithm)
     resolved = cls.resolve_settings(spec.optimizer_spec()["settings"])
     budget = spec.budget.max_evaluations
