@@ -133,11 +133,14 @@ def check_offline(spec: Any) -> None:
     alone a study.
     """
     from services.studies.resolve import build_scenario, resolve_warm_start
+    from services.studies.scenario_sets import build_scenario_set, names_stored_mission
     from services.studies.service import check_optimizer
     from sim.missions import MISSION_NAMES
 
     if not isinstance(spec.mission, str) or spec.mission in MISSION_NAMES:
         build_scenario(spec)
+        if not names_stored_mission(spec):
+            build_scenario_set(spec)
     ws = spec.warm_start
     # A ControllerRef or ziegler-nichols names a stored row.
     stored = ws == "ziegler-nichols" or not (ws is None or isinstance(ws, str | list | dict))

@@ -114,6 +114,20 @@ def build_scenario_set(spec: StudySpec, session: Session | None = None) -> dict[
     return {"train": train, "heldout": heldout}
 
 
+def names_stored_mission(spec: StudySpec) -> bool:
+    """Whether some entry of the spec's sets names a mission that is not packaged (a stored one,
+    which only the database can resolve; ``hushtune tune`` checks the rest offline)."""
+    from sim.missions import MISSION_NAMES
+
+    sc = spec.scenarios
+    if sc is None:
+        return False
+    lists = [sc] + ([sc.heldout] if sc.heldout is not None else [])
+    return any(
+        isinstance(e.mission, str) and e.mission not in MISSION_NAMES for lst in lists for e in lst.expanded()
+    )
+
+
 def payload(stored: dict[str, Any]) -> dict[str, Any]:
     """What the executors get with every trial of a scenario-set study (the training set only)."""
     return {SET_KEY: stored["train"]}

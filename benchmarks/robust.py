@@ -1,0 +1,261 @@
+"""Robust tuning (issue 16): do gains tuned for CVaR over a scenario set hold on unseen gusts and winds?
+
+Three real studies (study service, scheduler, local process pool, SQLite), each with the same
+number of simulations and the same held-out set, on ``unseen_test`` under the realistic preset
+(moderate Dryden turbulence plus a steady 5 m/s wind from one of four directions; the paper's
+gains diverge under it, so every study warm-starts from ``sim.gains.realistic_reference``):
+
+- ``single_seed``: tuned on ONE scenario (the wind from 0 deg, gust seed 0), ``--simulations``
+  evaluations: the paper's way, one gust realisation;
+- ``mean_tuned``: tuned on the 16-scenario training set (4 winds x 4 seeds, seeds 0-15), the mean;
+- ``cvar_tuned``: the same set, CVaR at alpha = 0.9;
+- (extra) ``single_seed_equal_evaluations``: one seed with the set studies' evaluation count;
+
+the set studies get ``--simulations / 16`` evaluations. Each study's ``heldout`` scenarios (64
+unseen gust seeds, 1000-1063, 16 per wind direction) are flown on its best gains once it has
+ended (``studies.heldout``), and the benchmark reports their mean, CVaR90 and worst.
+
+Speed: one 16-scenario evaluation (``sim.scenario_set.evaluate_set``, candidates x seeds as one
+kernel batch) against one single evaluation, numba pinned to one thread like a worker.
+
+Writes ``benchmarks/results/robust.json``: ``heldout[method] = {mean, cvar90, worst}`` for
+``single_seed``, ``mean_tuned``, ``cvar_tuned``; ``speed``; ``checks``; the configuration.
+
+    python benchmarks/robust.py [--simulations N] [--algorithm A] [--seed S] [--quick]
+
+Default 4,800 simulations per method (300 set evaluations); ``--quick`` 960 (a smoke run);
+the issue's figure asks for no fixed budget, ``--simulations 16000`` is a longer run.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")  # like a worker process: the speed figure is per core
+
+import argparse
+import json
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+RESULTS = Path(__file__).resolve().parent / "results" / "robust.json"
+MISSION = "unseen_test"
+WINDS = [{"speed_m_s": 5.0, "from_deg": d} for d in (0.0, 90.0, 180.0, 270.0)]
+TRAIN_SEEDS_PER_WIND = 4
+HELDOUT_SEEDS_PER_WIND = 16
+HELDOUT_FIRST_SEED = 1000
+METHODS = ("single_seed", "mean_tuned", "cvar_tuned")
+EXTRA = "single_seed_equal_evaluations"
+"""One seed again, with as many evaluations as the set studies (16 times fewer simulations): which
+part of a difference is the scenario set and which the optimizer's budget."""
+POPULATION = 12
+"""Candidates per generation of every study (CMA-ES's default lambda for 15 gains is 12)."""
+
+
+def _entries(first_seed: int, per_wind: int) -> list[dict[str, Any]]:
+    return [
+        {"wind": w, "seeds": list(range(first_seed + i * per_wind, first_seed + (i + 1) * per_wind))}
+        for i, w in enumerate(WINDS)
+    ]
+
+
+def study_spec(method: str, simulations: int, algorithm: str, seed: int) -> dict[str, Any]:
+    """The StudySpec of one method (module docstring)."""
+    from sim.gains import realistic_reference
+
+    heldout = {"entries": _entries(HELDOUT_FIRST_SEED, HELDOUT_SEEDS_PER_WIND)}
+    set_size = len(WINDS) * TRAIN_SEEDS_PER_WIND
+    if method in ("single_seed", EXTRA):
+        scenarios: dict[str, Any] = {"entries": [{"wind": WINDS[0], "seeds": [0]}], "aggregate": "mean"}
+        evaluations = simulations if method == "single_seed" else simulations // set_size
+    else:
+        scenarios = {"entries": _entries(0, TRAIN_SEEDS_PER_WIND)}
+        scenarios.update(
+            {"aggregate": "cvar", "alpha": 0.9} if method == "cvar_tuned" else {"aggregate": "mean"}
+        )
+        evaluations = simulations // set_size
+    scenarios["heldout"] = heldout
+    return {
+        "name": f"robust-{method}",
+        "algorithm": algorithm,
+        "settings": {"population": POPULATION},
+        "mission": MISSION,
+        "physics": "realistic",
+        "turbulence": {"enabled": True, "intensity": "moderate"},
+        "warm_start": [float(g) for g in realistic_reference()],
+        "budget": {"max_evaluations": evaluations},
+        "seed": seed,
+        "scenarios": scenarios,
+    }
+
+
+def run_study(store: Any, executor: Any, spec: dict[str, Any]) -> dict[str, Any]:
+    """Create and drive one study to its end; its held-out report and training figures."""
+    from services.store.models import Study
+    from services.studies.scheduler import Scheduler
+    from services.studies.service import create_study
+
+    with store.transaction(write=True) as s:
+        sid = create_study(s, spec, check_settings=True).id
+    t0 = time.perf_counter()
+    outcome = Scheduler(store, executor, poll_interval_s=0.1).drive(sid)
+    wall = time.perf_counter() - t0
+    with store.transaction() as s:
+        st = s.get(Study, sid)
+        assert st is not None
+        held = st.heldout or {}
+        return {
+            "study_id": sid,
+            "outcome": str(outcome),
+            "evaluations": st.n_done,
+            "simulations": st.n_done * _set_size(st.scenario_set["train"]),
+            "train_best_cost": st.best_cost,
+            "baseline_cost": (st.baseline or {}).get("evaluation", {}).get("cost"),
+            "heldout": held.get("summary"),
+            "heldout_error": held.get("error"),
+            "best_gains": held.get("gains"),
+            "wall_s": wall,
+        }
+
+
+def _set_size(stored: dict[str, Any]) -> int:
+    return sum(len(e["seeds"]) for e in stored["entries"])
+
+
+def speed(repeats: int) -> dict[str, Any]:
+    """Wall time of one 16-scenario evaluation against one single evaluation (and for 8 candidates)."""
+    from services.studies.scenario_sets import build_scenario_set
+    from services.studies.spec import parse_spec
+    from sim.engine import evaluate
+    from sim.gains import realistic_reference
+    from sim.params import Scenario
+    from sim.scenario_set import ScenarioSet, evaluate_set
+
+    spec = parse_spec(study_spec("mean_tuned", 4800, "cmaes", 0))
+    stored = build_scenario_set(spec)
+    assert stored is not None
+    sset = ScenarioSet.from_dict(stored["train"])
+    one = Scenario.from_dict(stored["train"]["entries"][0]["scenario"])
+    g1 = np.asarray(realistic_reference(), dtype=np.float64)[None, :]
+    out: dict[str, Any] = {"scenarios": sset.size, "numba_threads": os.environ.get("NUMBA_NUM_THREADS")}
+    for b in (1, 8):
+        g = np.repeat(g1, b, axis=0)
+        seeds = np.zeros(b, dtype=np.int64)
+        evaluate(g, one, seeds)
+        evaluate_set(g, sset, seeds)  # warm (compiled, packed)
+        singles, sets = [], []
+        for _ in range(repeats):
+            t = time.perf_counter()
+            evaluate(g, one, seeds)
+            singles.append(time.perf_counter() - t)
+            t = time.perf_counter()
+            evaluate_set(g, sset, seeds)
+            sets.append(time.perf_counter() - t)
+        s1, s16 = statistics.median(singles), statistics.median(sets)
+        out[f"batch_{b}"] = {"single_s": s1, "set_s": s16, "ratio": s16 / s1}
+    out["ratio"] = out["batch_1"]["ratio"]
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--simulations", type=int, default=None, help="simulations per method (4800)")
+    p.add_argument("--algorithm", default="cmaes", help="the optimizer of all three studies (cmaes)")
+    p.add_argument("--seed", type=int, default=0, help="study seed (0)")
+    p.add_argument("--workers", type=int, default=2, help="local pool size (2)")
+    p.add_argument("--quick", action="store_true", help="960 simulations per method (a smoke run)")
+    p.add_argument("--repeats", type=int, default=7, help="timing repeats of the speed figure (7)")
+    args = p.parse_args(argv)
+    simulations = args.simulations or (960 if args.quick else 4800)
+
+    from services.executors.local import LocalExecutor
+    from services.store.testing import migrated_store
+
+    t0 = time.perf_counter()
+    load_before = os.getloadavg()
+    print("speed: one 16-scenario evaluation vs one single evaluation (numba 1 thread) ...", flush=True)
+    sp = speed(args.repeats)
+    for b in (1, 8):
+        r = sp[f"batch_{b}"]
+        print(
+            f"  {b} candidate(s): single {r['single_s'] * 1e3:.1f} ms, "
+            f"16 scenarios {r['set_s'] * 1e3:.1f} ms,"
+            f" ratio {r['ratio']:.2f} (target <= 17)",
+            flush=True,
+        )
+    runs: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        store = migrated_store(f"sqlite:///{Path(tmp) / 'robust.db'}")
+        executor = LocalExecutor(workers=args.workers)
+        try:
+            for method in (*METHODS, EXTRA):
+                spec = study_spec(method, simulations, args.algorithm, args.seed)
+                print(f"{method}: {spec['budget']['max_evaluations']} evaluations ...", flush=True)
+                runs[method] = run_study(store, executor, spec)
+                r = runs[method]
+                print(
+                    f"  {r['outcome']} in {r['wall_s']:.0f} s, {r['simulations']} simulations, "
+                    f"training best {r['train_best_cost']:.4g}; held-out {r['heldout']}",
+                    flush=True,
+                )
+        finally:
+            executor.close()
+            store.dispose()
+    heldout = {
+        m: {k: runs[m]["heldout"][k] for k in ("mean", "cvar90", "worst")}
+        for m in (*METHODS, EXTRA)
+        if runs[m]["heldout"]
+    }
+    checks: dict[str, Any] = {}
+    if "single_seed" in heldout and "cvar_tuned" in heldout:
+        single, robust = heldout["single_seed"], heldout["cvar_tuned"]
+        checks["cvar90_reduction_pct"] = 100.0 * (single["cvar90"] - robust["cvar90"]) / single["cvar90"]
+        checks["cvar90_target_met"] = checks["cvar90_reduction_pct"] >= 15.0
+        checks["mean_no_worse"] = robust["mean"] <= single["mean"]
+    if EXTRA in heldout and "cvar_tuned" in heldout:
+        checks["cvar90_reduction_pct_equal_evaluations"] = (
+            100.0 * (heldout[EXTRA]["cvar90"] - heldout["cvar_tuned"]["cvar90"]) / heldout[EXTRA]["cvar90"]
+        )
+    checks["speed_target_met"] = sp["ratio"] <= 17.0
+    out = {
+        "heldout": heldout,
+        "speed": sp,
+        "checks": checks,
+        "runs": runs,
+        "config": {
+            "mission": MISSION,
+            "physics": "realistic",
+            "turbulence": "moderate (W20 30 kt)",
+            "winds": WINDS,
+            "train": f"{len(WINDS)} winds x {TRAIN_SEEDS_PER_WIND} seeds (0-15)",
+            "single_seed": "wind from 0 deg, seed 0",
+            "heldout": f"{len(WINDS)} winds x {HELDOUT_SEEDS_PER_WIND} seeds ({HELDOUT_FIRST_SEED}-"
+            f"{HELDOUT_FIRST_SEED + len(WINDS) * HELDOUT_SEEDS_PER_WIND - 1})",
+            "simulations_per_method": simulations,
+            "algorithm": args.algorithm,
+            "seed": args.seed,
+            "workers": args.workers,
+            "warm_start": "realistic_reference",
+        },
+        "load_average_before": load_before,
+        "load_average_after": os.getloadavg(),
+        "wall_s": time.perf_counter() - t0,
+    }
+    print(f"{'method':<30} {'mean':>10} {'cvar90':>10} {'worst':>10}")
+    for m, v in heldout.items():
+        print(f"{m:<30} {v['mean']:>10.4f} {v['cvar90']:>10.4f} {v['worst']:>10.4f}")
+    print(json.dumps(checks))
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(json.dumps(out, indent=2))
+    print(f"wrote {RESULTS}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
