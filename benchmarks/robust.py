@@ -16,7 +16,8 @@ unseen gust seeds, 1000-1063, 16 per wind direction) are flown on its best gains
 ended (``studies.heldout``), and the benchmark reports their mean, CVaR90 and worst.
 
 Speed: one 16-scenario evaluation (``sim.scenario_set.evaluate_set``, candidates x seeds as one
-kernel batch) against one single evaluation, numba pinned to one thread like a worker.
+kernel batch) against one single evaluation, numba pinned to one thread like a worker; the
+fastest of ``--repeats`` timings of each (medians beside them), for 1 and for 8 candidates.
 
 Writes ``benchmarks/results/robust.json``: ``heldout[method] = {mean, cvar90, worst}`` for
 ``single_seed``, ``mean_tuned``, ``cvar_tuned``; ``speed``; ``checks``; the configuration.
@@ -157,8 +158,15 @@ def speed(repeats: int) -> dict[str, Any]:
             t = time.perf_counter()
             evaluate_set(g, sset, seeds)
             sets.append(time.perf_counter() - t)
-        s1, s16 = statistics.median(singles), statistics.median(sets)
-        out[f"batch_{b}"] = {"single_s": s1, "set_s": s16, "ratio": s16 / s1}
+        # The fastest of the repeats: the least disturbed by other processes on a shared machine.
+        s1, s16 = min(singles), min(sets)
+        out[f"batch_{b}"] = {
+            "single_s": s1,
+            "set_s": s16,
+            "ratio": s16 / s1,
+            "single_median_s": statistics.median(singles),
+            "set_median_s": statistics.median(sets),
+        }
     out["ratio"] = out["batch_1"]["ratio"]
     return out
 
@@ -171,6 +179,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=2, help="local pool size (2)")
     p.add_argument("--quick", action="store_true", help="960 simulations per method (a smoke run)")
     p.add_argument("--repeats", type=int, default=7, help="timing repeats of the speed figure (7)")
+    p.add_argument("--speed-only", action="store_true", help="only the speed figure (printed, not written)")
     args = p.parse_args(argv)
     simulations = args.simulations or (960 if args.quick else 4800)
 
@@ -189,6 +198,9 @@ def main(argv: list[str] | None = None) -> int:
             f" ratio {r['ratio']:.2f} (target <= 17)",
             flush=True,
         )
+    if args.speed_only:
+        print(json.dumps(sp))
+        return 0
     runs: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as tmp:
         store = migrated_store(f"sqlite:///{Path(tmp) / 'robust.db'}")

@@ -321,6 +321,7 @@ def report_data(store: Any, study_id: int) -> dict[str, Any]:
         "baseline_cost": None if best is None else terms["total"].baseline,
         "baseline_terms": None if base is None else {n: terms[n].baseline for n in TERM_NAMES},
         "best_controller_id": study.best_controller_id,
+        "heldout": None if study.heldout is None else study.heldout.get("summary"),
     }
 
 
@@ -352,3 +353,7 @@ def _report(store: Any, study_id: int, args: argparse.Namespace, note: str | Non
         print(f"{name:<22}{bs:>22}{vs:>14}")
     # JSON on one line: what `evaluate --gains` and `tune --warm-start` take back, inline or in a file.
     print("best gains: " + json.dumps(result["best_gains"]))
+    if result["heldout"]:
+        h = result["heldout"]
+        print(f"held-out ({int(h['n'])} scenarios, best gains): mean {h['mean']:.4f}, "
+              f"CVaR90 {h['cvar90']:.4f}, worst {h['worst']:.4f}")
