@@ -6,6 +6,7 @@ import {
   registerView, row, setRoute, showAuth, showError, state, text, xTitleOf,
 } from "./core.js";
 import { studyNote } from "./notes.js";
+import { drawScenarios } from "./scenarios.js";
 import { barChart, xyChart } from "./chart.js";
 import { LOOPS, gainUnit } from "./gains.js";
 import { initInsights, showInsights } from "./insights.js";
@@ -89,7 +90,7 @@ export async function openStudy(id, route = true) {
   const best = api(`/studies/${id}/best`);
   best.catch(() => {});  // each chart handles a failure its own way
   await Promise.all([
-    api(`/studies/${id}`).then(showStudyHeader).catch((err) => showError(err.message)),
+    api(`/studies/${id}`).then((s) => { showStudyHeader(s); drawScenarios(s); }).catch((err) => showError(err.message)),
     drawConvergence(best), drawBest(best),
   ]);
   if (state.study !== id) return;
@@ -300,13 +301,18 @@ async function followEvents(id) {
           const eta = ev.status === "running" && ev.eta_seconds != null ? ` · ETA ${duration(ev.eta_seconds)}` : "";
           $("#live").textContent = `${live}: ${ev.status} · ${ev.evaluations_done}/${ev.max_evaluations ?? "∞"} evaluations · ` +
             `${fmt(ev.evaluations_per_s)} eval/s${eta} · best ${fmt(ev.best_cost)}`;
-          if (ev.status !== state.studyStatus) api(`/studies/${id}`).then(showStudyHeader).catch(() => {});
+          if (ev.status !== state.studyStatus) {
+            api(`/studies/${id}`).then((s) => { showStudyHeader(s); drawScenarios(s); }).catch(() => {});
+          }
           // Extend the curve with the latest trials now and then, not only when a new best arrives.
           if (name === "progress" && Date.now() - lastRedraw > 5000) { lastRedraw = Date.now(); drawConvergence(); }
         }
         // A study that had already finished when opened sends "end" at once: nothing new to draw.
         // The stream opens with the current best, already drawn: only a new best redraws.
-        if ((name === "best" && ev.trial_number !== state.bestShown) || (name === "end" && !wasOver)) { drawConvergence(); drawBest(); loadTrialTable(); showInsights(true); }
+        if ((name === "best" && ev.trial_number !== state.bestShown) || (name === "end" && !wasOver)) {
+          drawConvergence(); drawBest(); loadTrialTable(); showInsights(true);
+          if (name === "best") api(`/studies/${id}`).then(drawScenarios).catch(() => {});
+        }
       }
     }
   } catch (err) { if (err.name !== "AbortError") $("#live").textContent = "live updates stopped (stream closed)"; }
