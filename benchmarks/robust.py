@@ -23,9 +23,12 @@ Writes ``benchmarks/results/robust.json``: ``heldout[method] = {mean, cvar90, wo
 ``single_seed``, ``mean_tuned``, ``cvar_tuned``; ``speed``; ``checks``; the configuration.
 
     python benchmarks/robust.py [--simulations N] [--algorithm A] [--seed S] [--quick]
+        [--preset realistic|paper] [--intensity light|moderate|severe] [--out FILE] [--speed-only]
 
 Default 4,800 simulations per method (300 set evaluations); ``--quick`` 960 (a smoke run);
-the issue's figure asks for no fixed budget, ``--simulations 16000`` is a longer run.
+the issue fixes no budget, ``--simulations 16000`` is a longer run. ``--preset paper``: the
+paper's model (no steady wind), the 16 training and 64 held-out seeds in one entry each, the
+manual gains as warm start.
 """
 
 from __future__ import annotations
@@ -59,24 +62,35 @@ POPULATION = 12
 """Candidates per generation of every study (CMA-ES's default lambda for 15 gains is 12)."""
 
 
-def _entries(first_seed: int, per_wind: int) -> list[dict[str, Any]]:
+def _entries(first_seed: int, per_wind: int, preset: str) -> list[dict[str, Any]]:
+    """Four entries of ``per_wind`` consecutive seeds, one per wind (realistic); one entry (paper)."""
+    if preset == "paper":
+        return [{"seeds": list(range(first_seed, first_seed + len(WINDS) * per_wind))}]
     return [
         {"wind": w, "seeds": list(range(first_seed + i * per_wind, first_seed + (i + 1) * per_wind))}
         for i, w in enumerate(WINDS)
     ]
 
 
-def study_spec(method: str, simulations: int, algorithm: str, seed: int) -> dict[str, Any]:
-    """The StudySpec of one method (module docstring)."""
+def study_spec(
+    method: str,
+    simulations: int,
+    algorithm: str,
+    seed: int,
+    preset: str = "realistic",
+    intensity: str = "moderate",
+) -> dict[str, Any]:
+    """The StudySpec of one method (module docstring); ``preset="paper"``: no winds, manual warm start."""
     from sim.gains import realistic_reference
 
-    heldout = {"entries": _entries(HELDOUT_FIRST_SEED, HELDOUT_SEEDS_PER_WIND)}
+    heldout = {"entries": _entries(HELDOUT_FIRST_SEED, HELDOUT_SEEDS_PER_WIND, preset)}
     set_size = len(WINDS) * TRAIN_SEEDS_PER_WIND
     if method in ("single_seed", EXTRA):
-        scenarios: dict[str, Any] = {"entries": [{"wind": WINDS[0], "seeds": [0]}], "aggregate": "mean"}
+        one: dict[str, Any] = {"seeds": [0]} if preset == "paper" else {"wind": WINDS[0], "seeds": [0]}
+        scenarios: dict[str, Any] = {"entries": [one], "aggregate": "mean"}
         evaluations = simulations if method == "single_seed" else simulations // set_size
     else:
-        scenarios = {"entries": _entries(0, TRAIN_SEEDS_PER_WIND)}
+        scenarios = {"entries": _entries(0, TRAIN_SEEDS_PER_WIND, preset)}
         scenarios.update(
             {"aggregate": "cvar", "alpha": 0.9} if method == "cvar_tuned" else {"aggregate": "mean"}
         )
@@ -87,9 +101,9 @@ def study_spec(method: str, simulations: int, algorithm: str, seed: int) -> dict
         "algorithm": algorithm,
         "settings": {"population": POPULATION},
         "mission": MISSION,
-        "physics": "realistic",
-        "turbulence": {"enabled": True, "intensity": "moderate"},
-        "warm_start": [float(g) for g in realistic_reference()],
+        "physics": preset,
+        "turbulence": {"enabled": True, "intensity": intensity},
+        "warm_start": [float(g) for g in realistic_reference()] if preset == "realistic" else "manual",
         "budget": {"max_evaluations": evaluations},
         "seed": seed,
         "scenarios": scenarios,
@@ -138,7 +152,7 @@ def speed(repeats: int) -> dict[str, Any]:
     from sim.params import Scenario
     from sim.scenario_set import ScenarioSet, evaluate_set
 
-    spec = parse_spec(study_spec("mean_tuned", 4800, "cmaes", 0))
+    spec = parse_spec(study_spec("mean_tuned", 4800, "cmaes", 0))  # realistic: the costlier preset
     stored = build_scenario_set(spec)
     assert stored is not None
     sset = ScenarioSet.from_dict(stored["train"])
@@ -178,6 +192,20 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0, help="study seed (0)")
     p.add_argument("--workers", type=int, default=2, help="local pool size (2)")
     p.add_argument("--quick", action="store_true", help="960 simulations per method (a smoke run)")
+    p.add_argument(
+        "--preset",
+        choices=("realistic", "paper"),
+        default="realistic",
+        help="realistic (default: 4 steady winds, realistic_reference warm start) or paper "
+        "(no wind, manual warm start)",
+    )
+    p.add_argument(
+        "--intensity",
+        choices=("light", "moderate", "severe"),
+        default="moderate",
+        help="Dryden intensity of every scenario (moderate)",
+    )
+    p.add_argument("--out", type=Path, default=RESULTS, help=f"the JSON written ({RESULTS})")
     p.add_argument("--repeats", type=int, default=7, help="timing repeats of the speed figure (7)")
     p.add_argument("--speed-only", action="store_true", help="only the speed figure (printed, not written)")
     args = p.parse_args(argv)
@@ -207,7 +235,7 @@ def main(argv: list[str] | None = None) -> int:
         executor = LocalExecutor(workers=args.workers)
         try:
             for method in (*METHODS, EXTRA):
-                spec = study_spec(method, simulations, args.algorithm, args.seed)
+                spec = study_spec(method, simulations, args.algorithm, args.seed, args.preset, args.intensity)
                 print(f"{method}: {spec['budget']['max_evaluations']} evaluations ...", flush=True)
                 runs[method] = run_study(store, executor, spec)
                 r = runs[method]
@@ -242,9 +270,9 @@ def main(argv: list[str] | None = None) -> int:
         "runs": runs,
         "config": {
             "mission": MISSION,
-            "physics": "realistic",
-            "turbulence": "moderate (W20 30 kt)",
-            "winds": WINDS,
+            "physics": args.preset,
+            "turbulence": args.intensity,
+            "winds": WINDS if args.preset == "realistic" else None,
             "train": f"{len(WINDS)} winds x {TRAIN_SEEDS_PER_WIND} seeds (0-15)",
             "single_seed": "wind from 0 deg, seed 0",
             "heldout": f"{len(WINDS)} winds x {HELDOUT_SEEDS_PER_WIND} seeds ({HELDOUT_FIRST_SEED}-"
@@ -253,7 +281,7 @@ def main(argv: list[str] | None = None) -> int:
             "algorithm": args.algorithm,
             "seed": args.seed,
             "workers": args.workers,
-            "warm_start": "realistic_reference",
+            "warm_start": "realistic_reference" if args.preset == "realistic" else "manual",
         },
         "load_average_before": load_before,
         "load_average_after": os.getloadavg(),
@@ -263,9 +291,9 @@ def main(argv: list[str] | None = None) -> int:
     for m, v in heldout.items():
         print(f"{m:<30} {v['mean']:>10.4f} {v['cvar90']:>10.4f} {v['worst']:>10.4f}")
     print(json.dumps(checks))
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(out, indent=2))
-    print(f"wrote {RESULTS}")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(out, indent=2))
+    print(f"wrote {args.out}")
     return 0
 
 
