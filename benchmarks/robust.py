@@ -43,6 +43,7 @@ import statistics
 import sys
 import tempfile
 import time
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -143,43 +144,60 @@ def _set_size(stored: dict[str, Any]) -> int:
     return sum(len(e["seeds"]) for e in stored["entries"])
 
 
+def _timed(fn: Any) -> tuple[float, float]:
+    """(CPU seconds of this process, wall seconds) of one call."""
+    c, w = time.process_time(), time.perf_counter()
+    fn()
+    return time.process_time() - c, time.perf_counter() - w
+
+
 def speed(repeats: int) -> dict[str, Any]:
-    """Wall time of one 16-scenario evaluation against one single evaluation (and for 8 candidates)."""
+    """Wall time of one 16-scenario evaluation against the 16 single evaluations it stands for.
+
+    ``ratio``: the set's CPU time in single evaluations, ``16 t_set / sum_k t_k`` (each ``t_k`` one
+    ``sim.engine.evaluate`` of scenario k alone, the fastest of the repeats; ``ratio_wall`` the
+    same in wall time, which other processes on a loaded machine disturb); at most 17 means
+    batching costs at most one evaluation more than flying the 16 one by one. Also for 8
+    candidates, and against the first scenario alone (``ratio_vs_first``: the winds make some
+    flights longer than others).
+    """
     from services.studies.scenario_sets import build_scenario_set
     from services.studies.spec import parse_spec
     from sim.engine import evaluate
     from sim.gains import realistic_reference
-    from sim.params import Scenario
     from sim.scenario_set import ScenarioSet, evaluate_set
 
     spec = parse_spec(study_spec("mean_tuned", 4800, "cmaes", 0))  # realistic: the costlier preset
     stored = build_scenario_set(spec)
     assert stored is not None
     sset = ScenarioSet.from_dict(stored["train"])
-    one = Scenario.from_dict(stored["train"]["entries"][0]["scenario"])
+    pairs = [(e.scenario, k) for e in sset.entries for k in e.seeds]
     g1 = np.asarray(realistic_reference(), dtype=np.float64)[None, :]
     out: dict[str, Any] = {"scenarios": sset.size, "numba_threads": os.environ.get("NUMBA_NUM_THREADS")}
     for b in (1, 8):
         g = np.repeat(g1, b, axis=0)
-        seeds = np.zeros(b, dtype=np.int64)
-        evaluate(g, one, seeds)
-        evaluate_set(g, sset, seeds)  # warm (compiled, packed)
-        singles, sets = [], []
+        zeros = np.zeros(b, dtype=np.int64)
+        evaluate_set(g, sset, zeros)  # warm (compiled, packed)
+        singles: list[list[tuple[float, float]]] = [[] for _ in pairs]
+        sets: list[tuple[float, float]] = []
         for _ in range(repeats):
-            t = time.perf_counter()
-            evaluate(g, one, seeds)
-            singles.append(time.perf_counter() - t)
-            t = time.perf_counter()
-            evaluate_set(g, sset, seeds)
-            sets.append(time.perf_counter() - t)
-        # The fastest of the repeats: the least disturbed by other processes on a shared machine.
-        s1, s16 = min(singles), min(sets)
+            sets.append(_timed(partial(evaluate_set, g, sset, zeros)))
+            for i, (scen, k) in enumerate(pairs):
+                singles[i].append(_timed(partial(evaluate, g, scen, np.full(b, k, dtype=np.int64))))
+        # CPU time of this process (numba on one thread): what the work costs, whatever else runs on
+        # the machine; wall time beside it (the fastest of the repeats, the least disturbed one).
+        cpu = [min(c for c, _ in t) for t in singles]
+        wall = [min(w for _, w in t) for t in singles]
+        cpu_set, wall_set = min(c for c, _ in sets), min(w for _, w in sets)
         out[f"batch_{b}"] = {
-            "single_s": s1,
-            "set_s": s16,
-            "ratio": s16 / s1,
-            "single_median_s": statistics.median(singles),
-            "set_median_s": statistics.median(sets),
+            "set_cpu_s": cpu_set,
+            "singles_sum_cpu_s": sum(cpu),
+            "ratio": len(cpu) * cpu_set / sum(cpu),
+            "ratio_vs_first": cpu_set / cpu[0],
+            "set_wall_s": wall_set,
+            "singles_sum_wall_s": sum(wall),
+            "ratio_wall": len(wall) * wall_set / sum(wall),
+            "set_wall_median_s": statistics.median(w for _, w in sets),
         }
     out["ratio"] = out["batch_1"]["ratio"]
     return out
@@ -216,14 +234,14 @@ def main(argv: list[str] | None = None) -> int:
 
     t0 = time.perf_counter()
     load_before = os.getloadavg()
-    print("speed: one 16-scenario evaluation vs one single evaluation (numba 1 thread) ...", flush=True)
+    print("speed: one 16-scenario evaluation vs its 16 single evaluations (numba 1 thread) ...", flush=True)
     sp = speed(args.repeats)
     for b in (1, 8):
         r = sp[f"batch_{b}"]
         print(
-            f"  {b} candidate(s): single {r['single_s'] * 1e3:.1f} ms, "
-            f"16 scenarios {r['set_s'] * 1e3:.1f} ms,"
-            f" ratio {r['ratio']:.2f} (target <= 17)",
+            f"  {b} candidate(s): one set evaluation {r['set_cpu_s'] * 1e3:.1f} ms CPU, the 16 single "
+            f"evaluations {r['singles_sum_cpu_s'] * 1e3:.1f} ms: the set costs {r['ratio']:.2f} single "
+            f"evaluations (target <= 17; wall time: {r['ratio_wall']:.2f})",
             flush=True,
         )
     if args.speed_only:
