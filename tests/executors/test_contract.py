@@ -114,6 +114,23 @@ def test_evaluation_results_equal_the_direct_payload_bit_for_bit(kind: Kind) -> 
         assert got[key] is not None and _untimed(got[key]) == _untimed(ref), key
 
 
+def test_scenario_set_results_equal_the_direct_payload_bit_for_bit(kind: Kind) -> None:
+    from sim.params import Scenario
+    from sim.risk import Risk
+    from sim.scenario_set import SET_KEY, ScenarioSet, SetEntry
+    from worker.evaluate import evaluate_payload
+
+    sset = ScenarioSet((SetEntry(Scenario.from_dict(_scenario()), (0, 1, 2)),), Risk("cvar", alpha=0.5))
+    payload = {SET_KEY: sset.to_dict()}
+    items = _items(3, "set")
+    kind.ex.submit(payload, items)
+    got = {o.key: o.result for o in _collect(kind.ex, {k for k, _, _ in items})}
+    direct = evaluate_payload(payload, [g for _, g, _ in items], [s for _, _, s in items])
+    for (key, _, _), ref in zip(items, direct, strict=True):
+        assert got[key] is not None and _untimed(got[key]) == _untimed(ref), key
+        assert [r["seed"] for r in got[key]["scenarios"]] == [0, 1, 2]
+
+
 def test_flight_results_carry_the_exact_trace_and_noise_map(kind: Kind) -> None:
     from hushtune.codec import decode_array
     from sim.acoustics.noise_map import ground_noise_map
