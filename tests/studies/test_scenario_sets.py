@@ -218,3 +218,15 @@ def test_a_set_lists_its_own_seeds(sqlite_store: Store) -> None:
     with pytest.raises(FieldError) as err, sqlite_store.transaction(write=True) as s:
         create_study(s, spec)
     assert err.value.field == "turbulence.seeding" and "common_random_numbers" in err.value.reason
+
+
+def test_without_common_random_numbers_a_calm_set_is_still_deterministic(
+    sqlite_store: Store, local_pool: LocalExecutor
+) -> None:
+    # No entry has turbulence: every seed is ignored, so the gains alone fix the result.
+    spec = _spec("calm", crn=False, heldout=None, entries=[{"turbulence": "off", "seeds": [0, 1]}])
+    study, rows = _drive(sqlite_store, local_pool, spec)
+    cached = [t for t in rows if t.cached_from is not None]
+    assert study.n_cached == len(cached) > 0
+    by_id = {t.id: t for t in rows}
+    assert all(t.cost == by_id[t.cached_from].cost for t in cached)
