@@ -256,10 +256,16 @@ def delete_study(session: Session, study_id: int) -> None:
     session.delete(study)
 
 
+def _given(spec: dict[str, Any]) -> dict[str, Any]:
+    """A stored spec without its null top-level fields: a field added later (``scenarios``) is
+    null in a new spec and missing from one stored before it, and both mean its default."""
+    return {k: v for k, v in spec.items() if v is not None}
+
+
 def find_resumable(session: Session, spec: StudySpec) -> Study | None:
     """The newest study with exactly this spec (used by ``hushtune tune`` to resume)."""
-    dumped = spec.model_dump(mode="json")
+    dumped = _given(spec.model_dump(mode="json"))
     for study in queries.find_studies_named(session, spec.name):
-        if study.spec == dumped:
+        if _given(study.spec) == dumped:
             return study
     return None

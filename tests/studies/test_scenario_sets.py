@@ -230,3 +230,17 @@ def test_without_common_random_numbers_a_calm_set_is_still_deterministic(
     assert study.n_cached == len(cached) > 0
     by_id = {t.id: t for t in rows}
     assert all(t.cost == by_id[t.cached_from].cost for t in cached)
+
+
+def test_tune_still_resumes_a_study_stored_before_scenario_sets(sqlite_store: Store) -> None:
+    from services.studies.service import find_resumable
+    from services.studies.spec import parse_spec
+
+    spec = short_spec("old", "random", n=4)
+    with sqlite_store.transaction(write=True) as s:
+        study = create_study(s, spec)
+        study.spec = {k: v for k, v in study.spec.items() if k != "scenarios"}  # as stored before 0009
+    with sqlite_store.transaction() as s:
+        found = find_resumable(s, parse_spec(spec))
+        assert found is not None and found.id == study.id
+        assert find_resumable(s, parse_spec({**spec, "scenarios": [{}]})) is None
