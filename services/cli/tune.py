@@ -133,11 +133,14 @@ def check_offline(spec: Any) -> None:
     alone a study.
     """
     from services.studies.resolve import build_scenario, resolve_warm_start
+    from services.studies.scenario_sets import build_scenario_set, names_stored_mission
     from services.studies.service import check_optimizer
     from sim.missions import MISSION_NAMES
 
     if not isinstance(spec.mission, str) or spec.mission in MISSION_NAMES:
         build_scenario(spec)
+        if not names_stored_mission(spec):
+            build_scenario_set(spec)
     ws = spec.warm_start
     # A ControllerRef or ziegler-nichols names a stored row.
     stored = ws == "ziegler-nichols" or not (ws is None or isinstance(ws, str | list | dict))
@@ -318,6 +321,7 @@ def report_data(store: Any, study_id: int) -> dict[str, Any]:
         "baseline_cost": None if best is None else terms["total"].baseline,
         "baseline_terms": None if base is None else {n: terms[n].baseline for n in TERM_NAMES},
         "best_controller_id": study.best_controller_id,
+        "heldout": None if study.heldout is None else study.heldout.get("summary"),
     }
 
 
@@ -349,3 +353,7 @@ def _report(store: Any, study_id: int, args: argparse.Namespace, note: str | Non
         print(f"{name:<22}{bs:>22}{vs:>14}")
     # JSON on one line: what `evaluate --gains` and `tune --warm-start` take back, inline or in a file.
     print("best gains: " + json.dumps(result["best_gains"]))
+    if result["heldout"]:
+        h = result["heldout"]
+        print(f"held-out ({int(h['n'])} scenarios, best gains): mean {h['mean']:.4f}, "
+              f"CVaR90 {h['cvar90']:.4f}, worst {h['worst']:.4f}")

@@ -26,6 +26,7 @@ from services.store import queries
 from services.store.models import FINAL_STUDY_STATUSES, FINAL_TRIAL_STATUSES, Controller, Study, Trial, utcnow
 from services.studies.records import fail_trial, store_best_controller
 from services.studies.resolve import build_scenario, resolve_warm_start, scenario_key
+from services.studies.scenario_sets import build_scenario_set
 from services.studies.spec import StudySpec, check_note, parse_spec
 
 
@@ -132,6 +133,7 @@ def create_study(
         if owner_key_id is not None and not admin and campaign.owner_key_id != owner_key_id:
             raise FieldError("campaign_id", f"campaign {spec.campaign_id} belongs to another API key")
     scenario = build_scenario(spec, session)
+    scenario_set = build_scenario_set(spec, session)
     warm = resolve_warm_start(spec, session)
     if check_settings:
         check_optimizer(spec, warm)
@@ -141,6 +143,7 @@ def create_study(
         spec=spec.model_dump(mode="json"),
         scenario=scenario,
         scenario_key=scenario_key(scenario),
+        scenario_set=scenario_set,
         seed=spec.seed,
         batch_size=spec.effective_batch_size,
         status=StudyStatus.QUEUED,
@@ -253,10 +256,16 @@ def delete_study(session: Session, study_id: int) -> None:
     session.delete(study)
 
 
+def _given(spec: dict[str, Any]) -> dict[str, Any]:
+    """A stored spec without its null top-level fields: a field added later (``scenarios``) is
+    null in a new spec and missing from one stored before it, and both mean its default."""
+    return {k: v for k, v in spec.items() if v is not None}
+
+
 def find_resumable(session: Session, spec: StudySpec) -> Study | None:
     """The newest study with exactly this spec (used by ``hushtune tune`` to resume)."""
-    dumped = spec.model_dump(mode="json")
+    dumped = _given(spec.model_dump(mode="json"))
     for study in queries.find_studies_named(session, spec.name):
-        if study.spec == dumped:
+        if _given(study.spec) == dumped:
             return study
     return None
