@@ -85,7 +85,10 @@ PHYSICS_PRESETS: tuple[str, ...] = ("paper", "realistic")
 """The simulator's physics presets: the paper's model (bit for bit) and the realistic one."""
 
 # --- optimizers -------------------------------------------------------------------------------
-ALGORITHMS: tuple[str, ...] = ("random", "ga", "pso", "gwo", "bo", "cmaes", "sac", "td3")
+ALGORITHMS: tuple[str, ...] = ("random", "ga", "pso", "gwo", "bo", "cmaes", "sac", "td3", "nsga2", "smsemoa",
+                               "parego")
+MULTI_OBJECTIVE_ALGORITHMS: tuple[str, ...] = ("nsga2", "smsemoa", "parego")
+"""The algorithms whose ``tell`` takes an objective vector per candidate (a study's ``objectives``)."""
 
 # --- missions ---------------------------------------------------------------------------------
 MAX_WAYPOINTS: int = 1000

@@ -1,7 +1,8 @@
 """Search algorithms with explicit, JSON-serializable state (ask / tell / state / restore).
 
 Every optimizer works in the unit box; `Box` maps to gains. Algorithms:
-``random, ga, pso, gwo, bo, cmaes, sac, td3`` (see `ALGORITHMS`). Importing this
+``random, ga, pso, gwo, bo, cmaes, sac, td3`` and the multi-objective ``nsga2, smsemoa,
+parego`` (see `ALGORITHMS`; their `tell` also takes an objective vector per row). Importing this
 package does not import torch, optuna or any algorithm module.
 """
 

@@ -13,7 +13,9 @@ A subclass implements four hooks, all in the unit box ``[0, 1]^dim``:
 - ``_init()``: build the algorithm state from ``self.settings`` and ``self.rng``.
 - ``_ask(n) -> (U float[n, d], tags int[n, 2])``: the next candidates; the tags
   (e.g. generation and slot) come back with each row in ``_tell``.
-- ``_tell(U, tags, costs)``: costs float[m], ``+inf`` for failed/NaN evaluations.
+- ``_tell(U, tags, costs)``: costs float[m], ``+inf`` for failed/NaN evaluations; for a
+  multi-objective method (``MULTI_OBJECTIVE = True``) float[m, k], one objective vector per
+  row, every objective minimized.
 - ``_state() -> dict`` / ``_load(dict)``: JSON-able algorithm state.
 
 The base keeps the asked-but-not-told rows, matches told rows to them (by exact
@@ -94,6 +96,8 @@ class Optimizer(ABC):
     """
 
     algorithm: ClassVar[str] = ""
+    MULTI_OBJECTIVE: ClassVar[bool] = False
+    """True when `tell` takes an objective vector per row (NSGA-II, SMS-EMOA, ParEGO)."""
     DEFAULTS: ClassVar[dict[str, Any]] = {}
     ALIASES: ClassVar[dict[str, str]] = {}
 
@@ -152,6 +156,7 @@ class Optimizer(ABC):
         self.n_told = 0
         self.best_x: np.ndarray | None = None
         self.best_cost = math.inf
+        self.n_objectives: int | None = None  # fixed by the first tell of a multi-objective method
 
     # --- hooks ----------------------------------------------------------------------------------
     @abstractmethod
@@ -196,17 +201,23 @@ class Optimizer(ABC):
 
         Args:
             X: float[m, dim], rows previously returned by `ask` and not yet told.
-            costs: float[m]; NaN and +inf are treated as +inf (a failed evaluation).
+            costs: float[m]; NaN and +inf are treated as +inf (a failed evaluation). A
+                multi-objective method (``MULTI_OBJECTIVE``) also takes float[m, k]: one vector
+                of k minimized objectives per row (k fixed by the first tell; float[m] is k = 1).
+                Its ``best_x`` / ``best_cost`` follow the first objective.
 
         Raises:
-            ValueError: a row that was not asked (or was already told), shape mismatch, -inf cost.
+            ValueError: a row that was not asked (or was already told), shape mismatch (a vector
+                tell to a single-objective method among them), -inf cost, or a change of k.
         """
         X = np.asarray(X, dtype=np.float64)
         if X.ndim == 1:
             X = X[None, :]
-        c = np.asarray(costs, dtype=np.float64).reshape(-1)
+        c = np.asarray(costs, dtype=np.float64)
         if X.ndim != 2 or X.shape[1] != self.dim:
             raise ValueError(f"X must have shape (m, {self.dim}), got {X.shape}")
+        # A vector tell to a single-objective method fails the length check below.
+        c = self._objective_matrix(c, X.shape[0]) if self.MULTI_OBJECTIVE else c.reshape(-1)
         if c.shape[0] != X.shape[0]:
             raise ValueError(f"costs has {c.shape[0]} values for {X.shape[0]} rows of X")
         if np.any(c == -np.inf):
@@ -222,13 +233,26 @@ class Optimizer(ABC):
             if not self._index[key]:
                 del self._index[key]
             del self._pending[i]
-        for x, cost in zip(Xs, c, strict=True):
+        primary = c[:, 0] if c.ndim == 2 else c
+        for x, cost in zip(Xs, primary, strict=True):
             if cost < self.best_cost:
                 self.best_cost = float(cost)
                 self.best_x = x.copy()
         self.n_told += len(ids)
         if ids:
             self._tell(U, tags, c)
+
+    def _objective_matrix(self, c: np.ndarray, m: int) -> np.ndarray:
+        """Costs of a multi-objective tell as float[m, k], k checked against earlier tells."""
+        if c.ndim == 1 and c.shape[0] == m:
+            c = c[:, None]
+        if c.ndim != 2 or c.shape[0] != m or c.shape[1] < 1:
+            raise ValueError(f"costs must have shape ({m},) or ({m}, k), got {c.shape}")
+        if self.n_objectives is None:
+            self.n_objectives = int(c.shape[1])
+        elif c.shape[1] != self.n_objectives:
+            raise ValueError(f"costs has {c.shape[1]} objectives; earlier tells had {self.n_objectives}")
+        return c
 
     def _match(self, X: np.ndarray) -> list[int]:
         """Pending ids for the rows of X: exact match first, then a 1e-12 relative tolerance."""
@@ -285,7 +309,8 @@ class Optimizer(ABC):
             "warm": None if self._warm_x is None else {"x": encode_array(self._warm_x),
                                                         "u": encode_array(self._warm_u),
                                                         "pending": self._warm_pending},
-            "counters": {"n_asked": self.n_asked, "n_told": self.n_told, "next_id": self._next_id},
+            "counters": {"n_asked": self.n_asked, "n_told": self.n_told, "next_id": self._next_id,
+                         **({} if self.n_objectives is None else {"n_objectives": self.n_objectives})},
             "best": {"x": None if self.best_x is None else encode_array(self.best_x),
                      "cost": encode_float(self.best_cost)},
             "pending": pend,
@@ -311,6 +336,7 @@ class Optimizer(ABC):
         obj._reset_bookkeeping()
         cnt = state["counters"]
         obj.n_asked, obj.n_told, obj._next_id = int(cnt["n_asked"]), int(cnt["n_told"]), int(cnt["next_id"])
+        obj.n_objectives = int(cnt["n_objectives"]) if "n_objectives" in cnt else None
         b = state["best"]
         obj.best_x = None if b["x"] is None else decode_array(b["x"])
         obj.best_cost = decode_float(b["cost"])

@@ -24,6 +24,9 @@ _MODULES: dict[str, tuple[str, str]] = {
     "cmaes": ("services.optimizers.cmaes_es", "CmaEs"),
     "sac": ("services.optimizers.sac", "SoftActorCritic"),
     "td3": ("services.optimizers.td3", "TwinDelayedDDPG"),
+    "nsga2": ("services.optimizers.nsga2", "NSGA2"),
+    "smsemoa": ("services.optimizers.smsemoa", "SMSEMOA"),
+    "parego": ("services.optimizers.parego", "ParEGO"),
 }
 
 
