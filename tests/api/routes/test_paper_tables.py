@@ -85,7 +85,8 @@ def test_algorithms_list_the_registry_with_their_defaults(client: TestClient, ke
     assert [a["name"] for a in data] == list(ALGORITHMS)
     assert {a["name"] for a in data if a["population"]} == set(POPULATION_ALGORITHMS)
     pops = {a["name"]: a["settings"].get("population") for a in data if a["population"]}
-    assert pops == {"ga": 30, "pso": 30, "gwo": 30, "cmaes": 30}  # the paper's population of 30
+    # the paper's population of 30; the multi-objective methods keep pymoo's 100
+    assert pops == {"ga": 30, "pso": 30, "gwo": 30, "cmaes": 30, "nsga2": 100, "smsemoa": 100}
     assert all(a["summary"] for a in data) and "Eq. 23-26" in data[ALGORITHMS.index("gwo")]["summary"]
     assert client.get(f"{API}/algorithms").status_code == 401
     # Every listed default is accepted back as a study's settings.
