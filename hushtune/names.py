@@ -81,6 +81,24 @@ control steps whose tilt command was limited, lowest altitude after take-off, an
 power (under the paper preset ``mean_power_w`` is shaft power; under the realistic preset it is
 electrical). Carried in ``Evaluation.indicators``; not stored as columns."""
 
+OBJECTIVE_QUANTITIES: tuple[str, ...] = (
+    "cost",
+    *TERM_NAMES,
+    "mission_time_s",
+    "energy_j",
+    "mean_power_w",
+    "peak_power_w",
+    "mean_swl_db",
+    "peak_swl_db",
+    "final_distance_m",
+)
+"""What an objective of a multi-objective study may be (``services.studies.objectives``): the
+Eq. 17 total, any weighted Eq. 17 term, or an indicator: mission time [s], energy
+``mean_power_w * mission_time_s`` [J], mean/peak power [W], mean/peak sound power level [dB],
+final distance [m]."""
+MIN_OBJECTIVES: int = 2
+MAX_OBJECTIVES: int = 4
+
 PHYSICS_PRESETS: tuple[str, ...] = ("paper", "realistic")
 """The simulator's physics presets: the paper's model (bit for bit) and the realistic one."""
 

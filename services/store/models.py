@@ -192,6 +192,9 @@ class Study(Base):
     best_cost: Mapped[float | None] = mapped_column(Double)
     best_controller_id: Mapped[int | None] = mapped_column(Integer)
     warm_start_gains: Mapped[list[float] | None] = mapped_column(JSON)
+    # A multi-objective study's front: trial numbers, reference point, hypervolume history
+    # (services.studies.pareto); NULL for single-objective studies.
+    pareto: Mapped[dict[str, Any] | None] = mapped_column(JSON)
     # The baseline: {"source", "gains", "seed", "evaluation"}, written once by the scheduler when the
     # study first runs (migration 0002 says what each key holds); never changed afterwards.
     baseline: Mapped[dict[str, Any] | None] = mapped_column(JSON)
@@ -281,6 +284,9 @@ class Trial(_EvaluationColumns, Base):
     completed_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime)
     # Active study seconds (summed across restarts) when the trial finished: convergence vs wall time.
     elapsed_s: Mapped[float | None] = mapped_column(Double)
+    # The objective vector of a multi-objective study (spec order, natural units); NULL when the
+    # study has none, the trial failed or its flight was infeasible (services.studies.objectives).
+    objectives: Mapped[list[float] | None] = mapped_column(JSON)
 
     __table_args__ = (
         UniqueConstraint("study_id", "number", name="uq_trials_study_id_number"),

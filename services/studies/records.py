@@ -6,6 +6,8 @@ False, so a late or duplicated result is never overwritten or double-counted.
 The budget counters on the study move in the same transaction as the trial.
 A cache hit (``services.studies.cache``) is written by ``complete_cached``: the same columns
 as the simulated trial it copies, ``cached_from`` pointing at it, no simulation time.
+A multi-objective study's trial also gets its objective vector (``trials.objectives``,
+``services.studies.objectives``), computed from the same columns.
 The baseline is written once (``store_baseline``) and never changes afterwards.
 """
 
@@ -19,6 +21,7 @@ from sqlalchemy.orm import Session
 from hushtune.names import FINAL_TRIAL_STATUSES, METRIC_NAMES, TERM_NAMES, TrialStatus
 from services.store.models import Controller, Study, Trial, utcnow
 from services.store.queries import best_trial
+from services.studies import objectives
 
 
 def evaluation_columns(evaluation: dict[str, Any]) -> dict[str, Any]:
@@ -81,6 +84,9 @@ def _complete(study: Study, trial: Trial, cols: dict[str, Any], worker: str | No
         return False
     for key, value in cols.items():
         setattr(trial, key, value)
+    objs = objectives.of_spec(study.spec)
+    if objs is not None:
+        trial.objectives = objectives.objective_vector(cols, objs)
     trial.status = TrialStatus.COMPLETE
     trial.error = None
     trial.worker = worker

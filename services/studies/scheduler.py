@@ -61,7 +61,7 @@ from services.liveness import process_name
 from services.store.db import Store, StoreError, StoreUnavailable
 from services.store.models import Study, Trial, utcnow
 from services.studies import lease as leases
-from services.studies import records
+from services.studies import objectives, pareto, records
 from services.studies.cache import EvaluationCache, deterministic, seed_matters
 from services.studies.generation import (
     Action,
@@ -864,8 +864,16 @@ class Scheduler:
     def _tell(s: Any, study: Study, ctx: _Ctx, rows: list[Trial]) -> None:
         """Tell a finished generation in number order (inside the caller's fenced transaction)."""
         X = np.array([t.gains for t in rows], dtype=np.float64)
-        costs = np.array([t.cost for t in rows], dtype=np.float64)
-        ctx.optimizer.tell(X, costs)
+        objs = ctx.spec.objectives
+        if objs:  # a multi-objective study: tell the objective vectors, keep the front
+            spec_objs = [o.model_dump() for o in objs]
+            F = objectives.minimized([t.objectives for t in rows], spec_objs)
+            ctx.optimizer.tell(X, F)
+            study.pareto = pareto.update_front(study.pareto, [t.number for t in rows], F,
+                                               study.n_complete + study.n_failed)
+        else:
+            costs = np.array([t.cost for t in rows], dtype=np.float64)
+            ctx.optimizer.tell(X, costs)
         Scheduler._replan(study, ctx)
         study.told_generation = max(t.generation for t in rows)
         study.optimizer_state = ctx.optimizer.state()

@@ -8,6 +8,9 @@ in ``studies.spec``; the resolved ``Scenario`` is stored beside it.
 Fields:
 - ``algorithm`` / ``settings``: one of ``ALGORITHMS`` and its settings
   (``services.optimizers``; unknown settings are rejected there).
+- ``objectives``: 2 to 4 of ``OBJECTIVE_QUANTITIES`` (a name, or ``{"name", "direction":
+  "minimize" | "maximize", "aggregate": "single"}``) for a Pareto study; needs one of
+  ``MULTI_OBJECTIVE_ALGORITHMS`` (``services.studies.objectives``). Omitted: Eq. 17's sum.
 - ``search_box``: ``"bounded"`` (paper cases 2-3, default), ``"wide"`` (case 1),
   or ``{"lower": [15], "upper": [15], "log": bool | [15]}``.
 - ``warm_start``: ``"manual"`` (default), ``"manual-damped"``, ``"companion-gwo"``,
@@ -48,7 +51,17 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, Literal, get_args
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    SerializerFunctionWrapHandler,
+    ValidationInfo,
+    field_validator,
+    model_serializer,
+    model_validator,
+)
 
 from hushtune.errors import FieldError
 from hushtune.limits import INT32_MAX, SEED_MAX, printable, text_problem
@@ -58,8 +71,12 @@ from hushtune.names import (
     MAX_ALTITUDE_M,
     MAX_COORDINATE_M,
     MAX_CRUISE_SPEED_M_S,
+    MAX_OBJECTIVES,
     MAX_WAYPOINTS,
+    MIN_OBJECTIVES,
+    MULTI_OBJECTIVE_ALGORITHMS,
     N_GAINS,
+    OBJECTIVE_QUANTITIES,
     TERM_NAMES,
 )
 from services.gains import MAX_GAIN
@@ -363,11 +380,43 @@ class Budget(_Strict):
         return self
 
 
+def _quantity(value: str) -> str:
+    if value not in OBJECTIVE_QUANTITIES:
+        choices = ", ".join(OBJECTIVE_QUANTITIES)
+        raise ValueError(f"unknown objective {printable(value)[:60]!r}; choose one of {choices}")
+    return value
+
+
+class ObjectiveSpec(_Strict):
+    """One objective of a multi-objective study (``services.studies.objectives``)."""
+
+    name: Annotated[str, AfterValidator(_quantity)] = Field(
+        description="An Eq. 17 term, \"cost\", or an indicator: " + ", ".join(OBJECTIVE_QUANTITIES) + "."
+    )
+    direction: Literal["minimize", "maximize"] = "minimize"
+    aggregate: Literal["single"] = Field(
+        "single", description="How the scenarios' values combine: the single scenario's value."
+    )
+
+
+def _objectives_input(value: Any) -> Any:
+    """A bare name stands for ``{"name": name}`` (minimized)."""
+    if isinstance(value, list):
+        return [{"name": v} if isinstance(v, str) else v for v in value]
+    return value
+
+
 class StudySpec(_Strict):
     """A study as submitted (see the module docstring for every field)."""
 
     name: Name
     algorithm: str
+    objectives: list[ObjectiveSpec] | None = Field(
+        None,
+        description=f"{MIN_OBJECTIVES} to {MAX_OBJECTIVES} objectives (names or {{name, direction}}): "
+        "the study searches their Pareto front; needs a multi-objective algorithm "
+        f"({', '.join(MULTI_OBJECTIVE_ALGORITHMS)}). Omitted: the weighted sum of Eq. 17.",
+    )
     settings: dict[Key, SettingValue] = Field(default_factory=dict, max_length=MAX_SETTINGS_ITEMS)
     search_box: Literal["bounded", "wide"] | SearchBox = "bounded"
     warm_start: str | ControllerRef | StudyRef | list[float] | dict[GainName, float] | None = Field(
@@ -398,6 +447,39 @@ class StudySpec(_Strict):
         if value not in ALGORITHMS:
             raise ValueError(f"unknown algorithm {value!r}; choose one of {', '.join(ALGORITHMS)}")
         return value
+
+    @field_validator("objectives", mode="before")
+    @classmethod
+    def _objective_names(cls, value: Any) -> Any:
+        return _objectives_input(value)
+
+    @field_validator("objectives")
+    @classmethod
+    def _check_objectives(cls, value: list[ObjectiveSpec] | None, info: ValidationInfo) -> Any:
+        if value is None:
+            return value
+        if not MIN_OBJECTIVES <= len(value) <= MAX_OBJECTIVES:
+            raise ValueError(f"give {MIN_OBJECTIVES} to {MAX_OBJECTIVES} objectives, got {len(value)}")
+        names = [o.name for o in value]
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise ValueError(f"objective {twice[0]!r} is given twice")
+        algorithm = info.data.get("algorithm")
+        if algorithm is not None and algorithm not in MULTI_OBJECTIVE_ALGORITHMS:
+            raise ValueError(
+                f"algorithm {algorithm!r} is single-objective; objectives need one of "
+                f"{', '.join(MULTI_OBJECTIVE_ALGORITHMS)}"
+            )
+        return value
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        # A single-objective spec dumps as before the field existed, so stored specs still match
+        # (``find_resumable`` compares dumps).
+        out = handler(self)
+        if out.get("objectives", 0) is None:
+            del out["objectives"]
+        return out
 
     @field_validator("warm_start", mode="before")
     @classmethod

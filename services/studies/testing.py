@@ -33,6 +33,9 @@ SMALL_SETTINGS: dict[str, dict[str, Any]] = {
     "bo": {"n_initial": 6, "n_candidates": 200, "fit_iterations": 5},
     "sac": {},
     "td3": {},
+    "nsga2": {"population": 6},
+    "smsemoa": {"population": 6},
+    "parego": {"n_initial": 6, "n_candidates": 200, "fit_iterations": 5},
 }
 
 

@@ -1,0 +1,83 @@
+"""The objectives of a multi-objective study: named quantities of a trial, each with a direction.
+
+A study spec's ``objectives`` (`services.studies.spec.ObjectiveSpec`) names two to four of
+``hushtune.names.OBJECTIVE_QUANTITIES``; this module turns a trial's stored result columns
+(``services.studies.records.evaluation_columns``) into its objective vector, in the spec's
+order and natural units and signs (what is stored in ``trials.objectives`` and shown), and that
+vector into the minimized form the optimizer is told (a maximized objective negated).
+
+A flight that aborted, or did not reach every waypoint of its mission, has no objective vector
+(``None``, told as +inf in every objective): its short mission time or low energy would
+otherwise dominate every real flight. (The weighted sum of Eq. 17 punishes the same flights by
+its completion and no-movement terms; a front has no such weights.) A failed trial has none.
+
+``aggregate`` is ``"single"``, the value on the study's one scenario; scenario sets will add
+mean / CVaR / worst / quantile over their scenarios here, per objective.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from hushtune.names import METRIC_NAMES, TERM_NAMES
+
+DIRECTIONS = ("minimize", "maximize")
+AGGREGATES = ("single",)
+
+
+def quantity(cols: Mapping[str, Any], name: str) -> float | None:
+    """The value of quantity ``name`` in a trial's result columns (None when missing)."""
+    if name == "energy_j":
+        p, t = cols.get("mean_power_w"), cols.get("mission_time_s")
+        return None if p is None or t is None else float(p) * float(t)
+    if name == "cost" or name in TERM_NAMES or name in METRIC_NAMES:
+        v = cols.get(name)
+        return None if v is None else float(v)
+    raise ValueError(f"unknown objective quantity {name!r}")
+
+
+def feasible(cols: Mapping[str, Any]) -> bool:
+    """A flight that ended normally and reached every waypoint."""
+    if cols.get("abort_reason"):
+        return False
+    reached, total = cols.get("waypoints_reached"), cols.get("n_waypoints")
+    return reached is not None and total is not None and int(reached) >= int(total)
+
+
+Objectives = Sequence[Mapping[str, Any]]
+"""A spec's objectives in their stored (JSON) form: ``[{"name", "direction", "aggregate"}]``."""
+
+
+def of_spec(spec: Mapping[str, Any]) -> list[dict[str, Any]] | None:
+    """The objectives of a stored study spec (``studies.spec``), None for a single-objective study."""
+    objs = spec.get("objectives")
+    return None if not objs else [dict(o) for o in objs]
+
+
+def objective_vector(cols: Mapping[str, Any], objectives: Objectives) -> list[float] | None:
+    """The trial's objective values in spec order (natural units), or None if infeasible."""
+    if not feasible(cols):
+        return None
+    out = [quantity(cols, o["name"]) for o in objectives]
+    if any(v is None or not np.isfinite(v) for v in out):
+        return None
+    return [float(v) for v in out if v is not None]
+
+
+def signs(objectives: Objectives) -> np.ndarray:
+    """float[k]: +1 for a minimized objective, -1 for a maximized one."""
+    return np.array([1.0 if o.get("direction", "minimize") == "minimize" else -1.0 for o in objectives])
+
+
+def minimized(vectors: Sequence[Sequence[float] | None], objectives: Objectives) -> np.ndarray:
+    """float[n, k] to tell an optimizer: signed vectors, +inf rows for None."""
+    k = len(objectives)
+    out = np.full((len(vectors), k), np.inf)
+    sg = signs(objectives)
+    for i, v in enumerate(vectors):
+        if v is not None:
+            out[i] = sg * np.asarray(v, dtype=np.float64)
+    return out

@@ -1,0 +1,122 @@
+"""Multi-objective studies end to end: spec checks, stored vectors, the front, resume identity.
+
+Real simulator (short missions), real SQLite store, the local process pool.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import moocore
+import numpy as np
+import pytest
+
+from hushtune.errors import FieldError
+from services.executors.local import LocalExecutor
+from services.store import Store
+from services.studies import objectives
+from services.studies.pareto import NotMultiObjective, study_front
+from services.studies.scheduler import Scheduler
+from services.studies.service import resume_study
+from services.studies.spec import parse_spec
+from services.studies.testing import HOP, short_spec
+from tests.studies.helpers import create, study, trials
+
+OBJS = ["mission_time_s", "energy_j", {"name": "mean_swl_db", "direction": "minimize"}]
+
+
+def _mo_spec(name: str, algo: str = "nsga2", n: int = 24, **extra: object) -> dict:
+    return short_spec(name, algo, n=n, batch=6, mission=HOP, objectives=OBJS, **extra)
+
+
+@pytest.mark.parametrize(
+    ("change", "field", "reason"),
+    [
+        ({"algorithm": "gwo"}, "objectives", "'gwo' is single-objective"),
+        ({"objectives": ["cost"]}, "objectives", "give 2 to 4 objectives, got 1"),
+        ({"objectives": ["noise", "noise"]}, "objectives", "'noise' is given twice"),
+        ({"objectives": ["noise", "decibels"]}, "objectives.1.name", "unknown objective 'decibels'"),
+        ({"objectives": [{"name": "noise", "direction": "down"}, "power"]}, "objectives.0.direction", ""),
+        ({"objectives": [{"name": "noise", "aggregate": "cvar"}, "power"]}, "objectives.0.aggregate", ""),
+    ],
+)
+def test_bad_objectives_name_the_field(change: dict, field: str, reason: str) -> None:
+    with pytest.raises(FieldError) as err:
+        parse_spec({**_mo_spec("bad"), **change})
+    assert err.value.field == field and reason in err.value.reason
+
+
+def test_single_objective_spec_dumps_as_before() -> None:
+    dumped = parse_spec(short_spec("so", "gwo")).model_dump(mode="json")
+    assert "objectives" not in dumped
+    assert parse_spec(_mo_spec("mo")).model_dump(mode="json")["objectives"][0] == {
+        "name": "mission_time_s", "direction": "minimize", "aggregate": "single"}
+
+
+def test_study_stores_vectors_and_keeps_the_front(sqlite_store: Store, local_pool: LocalExecutor) -> None:
+    sid = create(sqlite_store, _mo_spec("front"))
+    assert Scheduler(sqlite_store, local_pool).drive(sid) == "completed"
+    rows = trials(sqlite_store, sid)
+    assert len(rows) == 24
+    spec_objs = parse_spec(study(sqlite_store, sid).spec).model_dump(mode="json")["objectives"]
+    feasible = 0
+    for t in rows:
+        cols = {c: getattr(t, c) for c in ("mission_time_s", "mean_power_w", "mean_swl_db", "abort_reason",
+                                           "waypoints_reached", "n_waypoints")}
+        if t.status == "complete" and objectives.feasible(cols):
+            feasible += 1
+            assert t.objectives == [t.mission_time_s, t.mean_power_w * t.mission_time_s, t.mean_swl_db]
+        else:
+            assert t.objectives is None
+    assert feasible >= 3
+    # The stored front is the non-dominated set of every feasible trial (moocore, independently).
+    F = np.array([t.objectives for t in rows if t.objectives is not None])
+    nums = [t.number for t in rows if t.objectives is not None]
+    nd = moocore.is_nondominated(F, keep_weakly=True)
+    front = study_front_of(sqlite_store, sid)
+    assert sorted(p.number for p in front.points) == sorted(n for n, m in zip(nums, nd, strict=True) if m)
+    hv = [h[1] for h in front.history]
+    assert all(b >= a for a, b in itertools.pairwise(hv)) and hv[-1] > 0
+    ref = np.asarray(front.reference_point)
+    assert front.hypervolume == pytest.approx(float(moocore.hypervolume(F[nd], ref=ref)), rel=1e-12)
+    assert sum(p.knee for p in front.points) == 1 and front.knee_number in {p.number for p in front.points}
+    assert spec_objs[2]["name"] == "mean_swl_db"
+    # The study still has a best trial by the weighted sum (the controller study-<id>-best).
+    assert study(sqlite_store, sid).best_trial_id is not None
+
+
+def study_front_of(store: Store, sid: int):  # type: ignore[no-untyped-def]
+    with store.transaction() as s:
+        return study_front(s, sid)
+
+
+def test_single_objective_study_has_no_front(sqlite_store: Store, local_pool: LocalExecutor) -> None:
+    sid = create(sqlite_store, short_spec("so", "nsga2", n=6, batch=6))
+    assert Scheduler(sqlite_store, local_pool).drive(sid) == "completed"
+    assert all(t.objectives is None for t in trials(sqlite_store, sid))
+    with pytest.raises(NotMultiObjective):
+        study_front_of(sqlite_store, sid)
+
+
+@pytest.mark.parametrize("algo", ["nsga2", "smsemoa", "parego"])
+def test_stopped_and_resumed_study_equals_an_uninterrupted_one(
+    sqlite_store: Store, local_pool: LocalExecutor, algo: str
+) -> None:
+    ref = create(sqlite_store, _mo_spec("ref", algo, n=18))
+    assert Scheduler(sqlite_store, local_pool).drive(ref) == "completed"
+    sid = create(sqlite_store, _mo_spec("ref", algo, n=18))
+    stopped: dict[str, int] = {}
+
+    def on_progress(p) -> None:  # type: ignore[no-untyped-def]
+        if p.n_done >= 7 and not stopped:
+            stopped["at"] = p.n_done
+            sched.stop()
+
+    sched = Scheduler(sqlite_store, local_pool, on_progress=on_progress, pause_on_stop=True)
+    assert sched.drive(sid) == "stopped"
+    with sqlite_store.transaction(write=True) as s:
+        resume_study(s, sid)
+    assert Scheduler(sqlite_store, local_pool).drive(sid) == "completed"
+    a, b = trials(sqlite_store, ref), trials(sqlite_store, sid)
+    assert [(t.number, t.gains, t.objectives) for t in a] == [(t.number, t.gains, t.objectives) for t in b]
+    assert study(sqlite_store, ref).pareto == study(sqlite_store, sid).pareto
