@@ -163,6 +163,35 @@ def create_controller(
     return row
 
 
+def controller_from_trial(
+    session: Session, *, study_id: int, number: int, name: str | None, description: str,
+    owner_key_id: int | None
+) -> Controller:
+    """Store the gains of trial ``number`` of a study as a controller (e.g. a point of its front).
+
+    The controller keeps ``study_id`` and ``trial_id``, so flying it on the study's scenario
+    with the trial's seed (``hushtune evaluate --scenario-of study:ID --trial N``) repeats the
+    trial bit for bit. Its name defaults to ``study-<id>-trial-<number>``.
+
+    Raises:
+        FieldError: naming ``number`` (no such trial, or not complete) or ``name``.
+        NameTaken: the name is taken.
+    """
+    from sqlalchemy import select
+
+    from services.store.models import Trial
+
+    trial = session.scalar(select(Trial).where(Trial.study_id == study_id, Trial.number == number))
+    if trial is None or trial.status != "complete":
+        what = "no trial" if trial is None else f"trial {number} is {trial.status}, not complete;"
+        raise FieldError("number", f"{what} {number} in study {study_id}" if trial is None else what)
+    name = name or f"study-{study_id}-trial-{number}"
+    row = create_controller(session, name=name, description=description, gains=trial.gains,
+                            owner_key_id=owner_key_id)
+    row.study_id, row.trial_id, row.cost = study_id, trial.id, trial.cost
+    return row
+
+
 def delete_controller(session: Session, controller_id: int) -> None:
     """Delete a controller and its evaluations.
 

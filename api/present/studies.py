@@ -8,6 +8,10 @@ from api.schemas.studies import (
     BestPublic,
     ConvergencePoint,
     ConvergencePublic,
+    HypervolumePoint,
+    ParetoObjective,
+    ParetoPoint,
+    ParetoPublic,
     StudyLinks,
     StudyProgress,
     StudyPublic,
@@ -16,6 +20,7 @@ from api.schemas.studies import (
 )
 from services.gains import named as to_named
 from services.studies.convergence import Convergence
+from services.studies.pareto import Front
 from services.studies.results import BestAgainstBaseline, Comparison, study_progress
 
 API = "/api/v1"
@@ -125,4 +130,29 @@ def convergence_public(curve: Convergence) -> ConvergencePublic:
         points=[
             ConvergencePoint(x=s.x, best_cost=s.best_cost, trial_number=s.trial_number) for s in curve.steps
         ],
+    )
+
+
+def pareto_public(front: Front) -> ParetoPublic:
+    return ParetoPublic(
+        study_id=front.study_id,
+        objectives=[ParetoObjective(**o) for o in front.objectives],
+        points=[
+            ParetoPoint(
+                trial_number=p.number,
+                trial_id=p.trial_id,
+                gains=to_named(p.gains),
+                objectives=p.objectives,
+                cost=p.cost,
+                terms=p.terms,
+                metrics=p.metrics,
+                knee=p.knee,
+            )
+            for p in front.points
+        ],
+        knee_trial_number=front.knee_number,
+        hypervolume=front.hypervolume,
+        reference_point=front.reference_point,
+        evaluations_told=front.evaluations_told,
+        history=[HypervolumePoint(evaluations=int(n), hypervolume=hv) for n, hv in front.history],
     )

@@ -4,22 +4,26 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Query, Request, Response
+from fastapi import APIRouter, Path, Query, Request, Response
 from fastapi.responses import StreamingResponse
 
 from api.deps import AuthFirstRoute, OwnedStudy, ReadKey, SettingsDep, StoreDep, StudyId, WriteKey
 from api.errors import TooMany
 from api.limits import SlotStream, StreamSlots
+from api.present.catalog import controller_public
 from api.present.events import study_stream
-from api.present.studies import best_public, convergence_public, study_public, study_summary
+from api.present.studies import best_public, convergence_public, pareto_public, study_public, study_summary
 from api.schemas.common import NotePatch
+from api.schemas.controllers import ControllerPublic
 from api.schemas.studies import (
     BestPublic,
     ConvergencePublic,
+    ParetoPublic,
     StudiesPublic,
     StudyCreated,
     StudyPublic,
     StudyStatus,
+    TrialControllerCreate,
 )
 from api.sse import MEDIA_TYPE
 from hushtune.limits import INT32_MAX
@@ -29,6 +33,7 @@ from services.store.db import Store
 from services.studies import results
 from services.studies import service as studies
 from services.studies.convergence import convergence
+from services.studies.pareto import study_front
 from services.studies.spec import ALGORITHMS, StudySpec
 
 router = APIRouter(prefix="/studies", tags=["studies"], route_class=AuthFirstRoute)
@@ -162,6 +167,34 @@ def get_best(study_id: StudyId, store: StoreDep, principal: ReadKey) -> BestPubl
     """Best gains and their cost decomposition beside the study's stored baseline (its warm start)."""
     with store.transaction() as session:
         return best_public(results.best_against_baseline(session, study_id))
+
+
+@router.get("/{study_id}/pareto", response_model=ParetoPublic)
+def get_pareto(study_id: StudyId, store: StoreDep, principal: ReadKey) -> ParetoPublic:
+    """The Pareto front of a multi-objective study (409 for a single-objective one), knee marked,
+    and its hypervolume after every told generation."""
+    with store.transaction() as session:
+        return pareto_public(study_front(session, study_id))
+
+
+@router.post("/{study_id}/trials/{number}/controller", status_code=201, response_model=ControllerPublic)
+def save_trial_controller(
+    study_id: StudyId,
+    number: Annotated[int, Path(ge=0, le=INT32_MAX)],
+    body: TrialControllerCreate,
+    store: StoreDep,
+    principal: WriteKey,
+    response: Response,
+) -> ControllerPublic:
+    """Save a complete trial's gains (a point of the front, say) as a controller that remembers it."""
+    with store.transaction(write=True) as session:
+        studies.get_study(session, study_id)
+        row = catalog.controller_from_trial(
+            session, study_id=study_id, number=number, name=body.name, description=body.description,
+            owner_key_id=principal.key_id,
+        )
+    response.headers["Location"] = f"/api/v1/controllers/{row.id}"
+    return controller_public(row)
 
 
 @router.get(

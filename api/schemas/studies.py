@@ -5,10 +5,11 @@ from __future__ import annotations
 import datetime as dt
 from typing import TYPE_CHECKING, Any, Literal
 
-from pydantic import Field
+from pydantic import BaseModel, ConfigDict, Field
 
 from api.schemas.common import Page, PublicModel
 from hushtune import names
+from services.studies.spec import Description
 
 if TYPE_CHECKING:  # mypy cannot read a Literal built at run time; the values are strings
     StudyStatus = str
@@ -162,3 +163,60 @@ class BestPublic(PublicModel):
 
 class StudyCreated(StudyPublic):
     """Answer to `POST /studies` (201)."""
+
+
+class ParetoObjective(PublicModel):
+    """One objective of a multi-objective study, as its spec gives it."""
+
+    name: str
+    direction: Literal["minimize", "maximize"]
+    aggregate: str
+
+
+class ParetoPoint(PublicModel):
+    """A trial on the front: its objectives (natural units and signs) and Eq. 17 decomposition."""
+
+    trial_number: int
+    trial_id: int
+    gains: dict[str, float]
+    objectives: dict[str, float]
+    cost: float | None = Field(
+        description="The weighted sum of Eq. 17 (what a single-objective study minimizes)."
+    )
+    terms: dict[str, float | None]
+    metrics: dict[str, float | int | None]
+    knee: bool = Field(
+        description="The knee point: the smallest sum of objectives normalized over the front."
+    )
+
+
+class HypervolumePoint(PublicModel):
+    evaluations: int
+    hypervolume: float
+
+
+class ParetoPublic(PublicModel):
+    """The non-dominated feasible trials of a multi-objective study and the hypervolume over time.
+
+    The hypervolume is taken in the minimized objectives (maximized ones negated) up to
+    `reference_point`, fixed at the study's first generation with a feasible trial.
+    """
+
+    study_id: int
+    objectives: list[ParetoObjective]
+    points: list[ParetoPoint] = Field(description="Sorted by the first objective, then by trial number.")
+    knee_trial_number: int | None
+    hypervolume: float | None
+    reference_point: list[float] | None
+    evaluations_told: int
+    history: list[HypervolumePoint]
+
+
+class TrialControllerCreate(BaseModel):
+    """Save a trial's gains (e.g. a point of the front) as a controller."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: str | None = Field(None, min_length=1, max_length=200, pattern=r"^[A-Za-z0-9_.:-]+$",
+                             description="Default: study-<id>-trial-<number>.")
+    description: Description = ""

@@ -1,4 +1,4 @@
-"""``hushtune studies list|show|pause|resume|cancel|note``: inspect, control and annotate studies."""
+"""``hushtune studies list|show|pause|resume|cancel|note|pareto``: inspect, control and annotate studies."""
 
 from __future__ import annotations
 
@@ -34,6 +34,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_db_argument(note)
     note.add_argument("--json", action="store_true")
     note.set_defaults(func=_note)
+    par = sub.add_parser("pareto", help="the Pareto front of a multi-objective study (knee marked)")
+    par.add_argument("study_id", type=row_id)
+    par.add_argument("--save", metavar="TRIAL", help='store trial TRIAL\'s gains (a number, or "knee") '
+                     "as a controller")
+    par.add_argument("--name", help="the saved controller's name (default study-ID-trial-N)")
+    add_db_argument(par)
+    par.add_argument("--json", action="store_true", help="the same JSON as GET /studies/ID/pareto")
+    par.set_defaults(func=_pareto)
 
 
 def _row(study: Any) -> dict[str, Any]:
@@ -167,3 +175,49 @@ def _driver_note(study_id: int, db: str | None) -> str:
         "it continues when `hushtune serve` (embedded) or a `hushtune scheduler` runs on this "
         f"database, or run `hushtune tune --resume {study_id}{f' --db {db}' if db else ''}` to drive it here"
     )
+
+
+def _pareto(args: argparse.Namespace) -> int:
+    from api.present.studies import pareto_public
+    from hushtune.errors import FieldError
+    from services import catalog
+    from services.gains import named
+    from services.studies.pareto import study_front
+
+    store = open_database(settings_for(args).database_url)
+    with store.transaction() as s:
+        front = study_front(s, args.study_id)  # StudyNotFound / NotMultiObjective: one line, exit 2
+    if args.save is not None:
+        if args.save == "knee":
+            if front.knee_number is None:
+                raise FieldError("--save", f"study {args.study_id} has no front yet")
+            number = front.knee_number
+        elif args.save.isdigit() and len(args.save) <= 10:
+            number = int(args.save)
+        else:
+            raise FieldError("--save", f'must be a trial number or "knee", got {args.save[:40]!r}')
+        with store.transaction(write=True) as s:
+            row = catalog.controller_from_trial(s, study_id=args.study_id, number=number, name=args.name,
+                                                description=f"trial {number} of study {args.study_id}",
+                                                owner_key_id=None)
+            saved = {"id": row.id, "name": row.name, "trial_number": number, "gains": named(row.gains)}
+        text = (f"controller {saved['id']} {saved['name']!r}: trial {number} of study {args.study_id}; "
+                f"fly it with --gains controller:{saved['name']}")
+        print(json.dumps(saved) if args.json else text)
+        return 0
+    if args.json:
+        print(json.dumps(pareto_public(front).model_dump(mode="json"), indent=2))
+        return 0
+    names = [o["name"] for o in front.objectives]
+    dirs = ["max" if o["direction"] == "maximize" else "min" for o in front.objectives]
+    hv = "-" if front.hypervolume is None else f"{front.hypervolume:.6g}"
+    print(f"study {front.study_id}: {len(front.points)} points on the front after {front.evaluations_told} "
+          f"evaluations; hypervolume {hv} (reference {front.reference_point})")
+    print(f"{'trial':>7}  " + "  ".join(f"{n + ' (' + d + ')':>22}" for n, d in zip(names, dirs, strict=True))
+          + f"  {'Eq.17 cost':>12}")
+    for p in front.points:
+        mark = " knee" if p.knee else ""
+        cost = "-" if p.cost is None else f"{p.cost:.6g}"
+        values = "  ".join(f"{p.objectives[n]:>22.6g}" for n in names)
+        print(f"{p.number:>7}  {values}  {cost:>12}{mark}")
+    return 0
