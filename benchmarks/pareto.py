@@ -19,15 +19,22 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+# Run as `python benchmarks/pareto.py`: the repository, not this folder, on the path (`api` is the package).
+ROOT = Path(__file__).resolve().parent.parent
+sys.path[:] = [str(ROOT)] + [p for p in sys.path if Path(p or ".").resolve() != ROOT / "benchmarks"]
 
-from services.optimizers import make_optimizer
-from services.optimizers._pareto import hypervolume
+import numpy as np  # noqa: E402
+
+from services.optimizers import make_optimizer  # noqa: E402
+from services.optimizers._pareto import hypervolume  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "results"
 PROBLEMS = ("zdt1", "zdt2", "zdt3", "dtlz2")
@@ -122,6 +129,131 @@ def speed(trials: int) -> dict[str, Any]:
     return out
 
 
+ADMIN_URL = "postgresql://postgres@127.0.0.1:5432/test"
+BENCH_DB = os.environ.get("HUSHTUNE_BENCH_PARETO_DB", "hushtune_bench_pareto")
+API_PORT = int(os.environ.get("HUSHTUNE_BENCH_PARETO_PORT", "8721"))
+
+
+def _p95(samples: list[float]) -> float:
+    s = sorted(samples)
+    return s[max(0, math.ceil(0.95 * len(s)) - 1)]
+
+
+def _synthetic_objectives(n: int, rng: np.random.Generator) -> np.ndarray:
+    """float[n, 3] (mission time s, energy J, peak SWL dB) of a converging 3-objective search.
+
+    Directions on the positive unit sphere scaled by a radius that shrinks towards 1 over the
+    study, so the front grows to a few thousand trials as in a long run.
+    """
+    u = np.abs(rng.standard_normal((n, 3)))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    t = np.arange(n)
+    r = 1.0 + 2.0 * np.exp(-t / (n / 6)) * rng.random(n) + 0.02 * rng.random(n)
+    return (u * r[:, None]) * np.array([30.0, 20_000.0, 20.0]) + np.array([20.0, 8_000.0, 70.0])
+
+
+def api(n_trials: int, requests: int) -> dict[str, Any]:
+    """p95 of ``GET /studies/{id}/pareto`` over HTTP on a PostgreSQL study of ``n_trials`` trials.
+
+    The trials (gains, objectives, terms) are bulk-inserted with COPY; the study's stored front
+    is built by the scheduler's own `update_front`, one generation of 100 at a time (its cost per
+    tell is reported too). The API runs under uvicorn in its own process.
+    """
+    import httpx
+    import psycopg
+
+    from services.keys import create_key
+    from services.store.db import Store, make_engine
+    from services.store.migrate import upgrade
+    from services.studies.objectives import minimized
+    from services.studies.pareto import update_front
+    from services.studies.service import create_study
+
+    with psycopg.connect(ADMIN_URL, autocommit=True) as conn:
+        conn.execute(f"DROP DATABASE IF EXISTS {BENCH_DB} WITH (FORCE)")
+        conn.execute(f"CREATE DATABASE {BENCH_DB}")
+    url = f"postgresql://postgres@127.0.0.1:5432/{BENCH_DB}"
+    engine = make_engine(url)
+    upgrade(engine)
+    engine.dispose()
+    store = Store(url)
+    key, _ = create_key(store, "bench", "read,write")
+    objs = [{"name": n, "direction": "minimize", "aggregate": "single"}
+            for n in ("mission_time_s", "energy_j", "peak_swl_db")]
+    spec = {"name": "bench-pareto", "algorithm": "nsga2", "objectives": [o["name"] for o in objs],
+            "budget": {"max_evaluations": n_trials}}
+    with store.transaction(write=True) as s:
+        study_id = create_study(s, spec).id
+    store.dispose()
+    rng = np.random.default_rng(0)
+    F = _synthetic_objectives(n_trials, rng)
+    t0 = time.time()
+    pg = url
+    with psycopg.connect(pg) as conn, conn.cursor() as cur:
+        cols = ["study_id", "number", "generation", "gains", "seed", "status", "attempts", "failures", "cost",
+                "mission_time_s", "mean_power_w", "peak_swl_db", "waypoints_reached", "n_waypoints",
+                "objectives", "created_at"]
+        with cur.copy(f"COPY trials ({', '.join(cols)}) FROM STDIN") as copy:
+            for i in range(n_trials):
+                gains = json.dumps([round(float(g), 6) for g in rng.random(15)])
+                f = F[i]
+                copy.write_row([study_id, i, i // 100, gains, 0, "complete", 1, 0, float(f.sum()),
+                                float(f[0]), float(f[1] / f[0]), float(f[2]), 4, 4, json.dumps(f.tolist()),
+                                "2026-01-01 00:00:00+00"])
+        pareto: dict[str, Any] | None = None
+        spent = []
+        for g in range(0, n_trials, 100):
+            rows = F[g:g + 100]
+            t = time.perf_counter()
+            pareto = update_front(pareto, list(range(g, g + len(rows))), minimized(rows.tolist(), objs),
+                                  g + len(rows))
+            spent.append(time.perf_counter() - t)
+        cur.execute("UPDATE studies SET status='completed', n_complete=%s, next_number=%s, pareto=%s "
+                    "WHERE id=%s", (n_trials, n_trials, json.dumps(pareto), study_id))
+        conn.commit()
+    with psycopg.connect(pg, autocommit=True) as conn:
+        conn.execute("VACUUM ANALYZE trials")
+    assert pareto is not None
+    print(f"inserted {n_trials} trials in {time.time() - t0:.1f} s; front of {len(pareto['front'])} trials; "
+          f"update_front median {1e3 * float(np.median(spent)):.2f} ms per generation of 100")
+    env = {**os.environ, "HUSHTUNE_DATABASE_URL": url}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "uvicorn", "--factory", "api.app:create_app", "--host", "127.0.0.1",
+         "--port", str(API_PORT), "--log-level", "warning", "--no-access-log"], env=env, cwd=ROOT)
+    try:
+        base = f"http://127.0.0.1:{API_PORT}"
+        deadline = time.time() + 60
+        while True:
+            try:
+                if httpx.get(f"{base}/health", timeout=1.0).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                pass
+            if time.time() > deadline:
+                raise RuntimeError("the API did not start")
+            time.sleep(0.2)
+        path = f"{base}/api/v1/studies/{study_id}/pareto"
+        times, errors = [], 0
+        with httpx.Client(headers={"Authorization": f"Bearer {key}"}, timeout=30.0) as client:
+            for k in range(requests + 10):
+                t = time.perf_counter()
+                r = client.get(path)
+                if k >= 10:  # after a warm-up
+                    times.append(1e3 * (time.perf_counter() - t))
+                    errors += r.status_code != 200
+            size = len(r.content)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+    out = {"trials": n_trials, "front_size": len(pareto["front"]), "p95_ms_pareto": _p95(times),
+           "median_ms_pareto": float(np.median(times)), "errors": errors, "response_bytes": size,
+           "update_front_ms_per_generation_median": 1e3 * float(np.median(spent)),
+           "update_front_ms_per_generation_max": 1e3 * float(np.max(spent)), "database": "postgresql"}
+    print(f"GET /pareto: p95 {out['p95_ms_pareto']:.1f} ms, median {out['median_ms_pareto']:.1f} ms over "
+          f"{requests} requests ({size} bytes, front of {out['front_size']}), {errors} errors")
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true",
@@ -129,6 +261,8 @@ def main() -> None:
     ap.add_argument("--skip-quality", action="store_true")
     ap.add_argument("--skip-api", action="store_true")
     ap.add_argument("--skip-tuning", action="store_true")
+    ap.add_argument("--trials", type=int, default=100_000, help="trials of the /pareto study")
+    ap.add_argument("--requests", type=int, default=200, help="sequential /pareto requests")
     args = ap.parse_args()
     OUT.mkdir(exist_ok=True)
     path = OUT / "pareto.json"
@@ -139,6 +273,8 @@ def main() -> None:
     spd = speed(3000)
     result["speed_ms_per_candidate"] = {a: v["ms_per_candidate"] for a, v in spd.items()}
     result["speed"] = spd
+    if not args.skip_api:
+        result["api"] = api(args.trials, args.requests)
     path.write_text(json.dumps(result, indent=2))
     print(f"wrote {path}")
 

@@ -20,7 +20,7 @@ from api.schemas.studies import (
 )
 from services.gains import named as to_named
 from services.studies.convergence import Convergence
-from services.studies.pareto import Front
+from services.studies.pareto import Front, FrontPoint
 from services.studies.results import BestAgainstBaseline, Comparison, study_progress
 
 API = "/api/v1"
@@ -133,23 +133,29 @@ def convergence_public(curve: Convergence) -> ConvergencePublic:
     )
 
 
+def _pareto_point(p: FrontPoint) -> ParetoPoint:
+    return ParetoPoint(
+        trial_number=p.number,
+        trial_id=p.trial_id,
+        gains=to_named(p.gains),
+        objectives=p.objectives,
+        cost=p.cost,
+        terms=p.terms,
+        metrics=p.metrics,
+        knee=p.knee,
+    )
+
+
 def pareto_public(front: Front) -> ParetoPublic:
+    end = front.offset + len(front.points)
     return ParetoPublic(
         study_id=front.study_id,
         objectives=[ParetoObjective(**o) for o in front.objectives],
-        points=[
-            ParetoPoint(
-                trial_number=p.number,
-                trial_id=p.trial_id,
-                gains=to_named(p.gains),
-                objectives=p.objectives,
-                cost=p.cost,
-                terms=p.terms,
-                metrics=p.metrics,
-                knee=p.knee,
-            )
-            for p in front.points
-        ],
+        count=front.count,
+        offset=front.offset,
+        next_offset=end if end < front.count else None,
+        points=[_pareto_point(p) for p in front.points],
+        knee=None if front.knee is None else _pareto_point(front.knee),
         knee_trial_number=front.knee_number,
         hypervolume=front.hypervolume,
         reference_point=front.reference_point,

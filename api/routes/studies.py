@@ -170,11 +170,17 @@ def get_best(study_id: StudyId, store: StoreDep, principal: ReadKey) -> BestPubl
 
 
 @router.get("/{study_id}/pareto", response_model=ParetoPublic)
-def get_pareto(study_id: StudyId, store: StoreDep, principal: ReadKey) -> ParetoPublic:
-    """The Pareto front of a multi-objective study (409 for a single-objective one), knee marked,
-    and its hypervolume after every told generation."""
+def get_pareto(
+    study_id: StudyId,
+    store: StoreDep,
+    principal: ReadKey,
+    limit: Annotated[int, Query(ge=1, le=5000)] = 500,
+    offset: Annotated[int, Query(ge=0, le=INT32_MAX)] = 0,
+) -> ParetoPublic:
+    """The Pareto front of a multi-objective study (409 for a single-objective one), a page at a
+    time, the knee point marked, and its hypervolume after every told generation."""
     with store.transaction() as session:
-        return pareto_public(study_front(session, study_id))
+        return pareto_public(study_front(session, study_id, limit=limit, offset=offset))
 
 
 @router.post("/{study_id}/trials/{number}/controller", status_code=201, response_model=ControllerPublic)

@@ -204,7 +204,13 @@ class ParetoPublic(PublicModel):
 
     study_id: int
     objectives: list[ParetoObjective]
-    points: list[ParetoPoint] = Field(description="Sorted by the first objective, then by trial number.")
+    count: int = Field(description="Trials on the front (all pages).")
+    offset: int
+    next_offset: int | None
+    points: list[ParetoPoint] = Field(
+        description="One page of the front, sorted by the first objective, then by trial number."
+    )
+    knee: ParetoPoint | None = Field(description="The knee point (with every page).")
     knee_trial_number: int | None
     hypervolume: float | None
     reference_point: list[float] | None

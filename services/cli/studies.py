@@ -39,6 +39,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     par.add_argument("--save", metavar="TRIAL", help='store trial TRIAL\'s gains (a number, or "knee") '
                      "as a controller")
     par.add_argument("--name", help="the saved controller's name (default study-ID-trial-N)")
+    par.add_argument("--limit", type=int_in(1, 1_000_000), help="at most this many points (default: all)")
+    par.add_argument("--offset", type=int_in(0, 1_000_000), default=0, help="points skipped (default 0)")
     add_db_argument(par)
     par.add_argument("--json", action="store_true", help="the same JSON as GET /studies/ID/pareto")
     par.set_defaults(func=_pareto)
@@ -186,7 +188,8 @@ def _pareto(args: argparse.Namespace) -> int:
 
     store = open_database(settings_for(args).database_url)
     with store.transaction() as s:
-        front = study_front(s, args.study_id)  # StudyNotFound / NotMultiObjective: one line, exit 2
+        # StudyNotFound / NotMultiObjective: one line, exit 2
+        front = study_front(s, args.study_id, limit=args.limit, offset=args.offset)
     if args.save is not None:
         if args.save == "knee":
             if front.knee_number is None:
@@ -211,7 +214,7 @@ def _pareto(args: argparse.Namespace) -> int:
     names = [o["name"] for o in front.objectives]
     dirs = ["max" if o["direction"] == "maximize" else "min" for o in front.objectives]
     hv = "-" if front.hypervolume is None else f"{front.hypervolume:.6g}"
-    print(f"study {front.study_id}: {len(front.points)} points on the front after {front.evaluations_told} "
+    print(f"study {front.study_id}: {front.count} points on the front after {front.evaluations_told} "
           f"evaluations; hypervolume {hv} (reference {front.reference_point})")
     print(f"{'trial':>7}  " + "  ".join(f"{n + ' (' + d + ')':>22}" for n, d in zip(names, dirs, strict=True))
           + f"  {'Eq.17 cost':>12}")

@@ -128,8 +128,12 @@ def hypervolume(F: np.ndarray, ref: np.ndarray) -> float:
     return float(moocore.hypervolume(P, ref=ref))
 
 
-def hv_contributions(F: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    """float[n]: hypervolume lost when each row alone is removed (0 for dominated rows)."""
+def hv_contributions(F: np.ndarray, ref: np.ndarray, mutually_nondominated: bool = False) -> np.ndarray:
+    """float[n]: hypervolume lost when each row alone is removed (0 for dominated rows).
+
+    ``mutually_nondominated``: the caller knows no row dominates another (one front), so
+    moocore may skip its slower exact treatment of dominated rows (same values then).
+    """
     F = np.asarray(F, dtype=np.float64)
     n, k = F.shape
     if k == 1:
@@ -141,7 +145,8 @@ def hv_contributions(F: np.ndarray, ref: np.ndarray) -> np.ndarray:
         return out
     import moocore
 
-    return np.asarray(moocore.hv_contributions(F, ref=ref, ignore_dominated=False), dtype=np.float64)
+    return np.asarray(moocore.hv_contributions(F, ref=ref, ignore_dominated=mutually_nondominated),
+                      dtype=np.float64)
 
 
 def knee_point(F: np.ndarray) -> int:

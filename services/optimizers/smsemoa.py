@@ -33,13 +33,13 @@ def hv_survival(G: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarr
     front = np.flatnonzero(ranks == last)
     ref = np.full(G.shape[1], REF_OFFSET)
     while kept.size + front.size > n:
-        contrib = hv_contributions(_normalized(G[front]), ref)
+        contrib = hv_contributions(_normalized(G[front]), ref, mutually_nondominated=True)
         front = np.delete(front, int(np.argmin(contrib)))
     idx = np.concatenate([kept, front])
     score = np.empty(idx.size)
     for r in np.unique(ranks[idx]):
         sel = ranks[idx] == r
-        score[sel] = hv_contributions(_normalized(G[idx[sel]]), ref)
+        score[sel] = hv_contributions(_normalized(G[idx[sel]]), ref, mutually_nondominated=True)
     return idx, ranks[idx], score
 
 

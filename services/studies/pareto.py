@@ -89,20 +89,40 @@ class FrontPoint:
 
 @dataclass(frozen=True)
 class Front:
-    """A study's front as a result (see the module docstring)."""
+    """A study's front as a result (see the module docstring); ``points`` may be one page of it."""
 
     study_id: int
     objectives: list[dict[str, Any]]
+    count: int
+    offset: int
     points: list[FrontPoint]
-    knee_number: int | None
+    knee: FrontPoint | None
     hypervolume: float | None
     reference_point: list[float] | None
     history: list[list[float]]
     evaluations_told: int
 
+    @property
+    def knee_number(self) -> int | None:
+        return None if self.knee is None else self.knee.number
 
-def study_front(session: Session, study_id: int) -> Front:
-    """The stored front of a study with its trials' gains and decomposition.
+
+def _point(t: Trial, objs: list[dict[str, Any]], knee: int | None) -> FrontPoint:
+    vec = t.objectives or []
+    return FrontPoint(
+        number=t.number, trial_id=t.id, gains=list(t.gains),
+        objectives={o["name"]: float(v) for o, v in zip(objs, vec, strict=True)},
+        cost=t.cost, terms={n: getattr(t, n) for n in TERM_NAMES},
+        metrics={n: getattr(t, n) for n in METRIC_NAMES}, knee=t.number == knee,
+    )
+
+
+def study_front(session: Session, study_id: int, *, limit: int | None = None, offset: int = 0) -> Front:
+    """The stored front of a study with its trials' gains and decomposition, one page of it.
+
+    Args:
+        limit: most points returned (None: all), sorted by the first objective (minimized
+            form), then trial number; offset: points skipped. The knee comes with every page.
 
     Raises:
         StudyNotFound: no such study. NotMultiObjective: the study has no objectives.
@@ -112,25 +132,19 @@ def study_front(session: Session, study_id: int) -> Front:
     if objs is None:
         raise NotMultiObjective(f"study {study_id} has no objectives (a single-objective study has no front)")
     p = study.pareto or {"front": [], "F": [], "ref": None, "history": []}
-    numbers = [int(n) for n in p["front"]]
-    rows: dict[int, Trial] = {}
-    if numbers:
-        stmt = select(Trial).where(Trial.study_id == study_id, Trial.number.in_(numbers))
-        rows = {t.number: t for t in session.scalars(stmt)}
+    numbers = np.asarray([int(n) for n in p["front"]], dtype=np.int64)
     F = np.asarray(p["F"], dtype=np.float64).reshape(len(numbers), len(objs))
-    knee = numbers[knee_point(F)] if numbers else None
-    order = np.lexsort((np.asarray(numbers), F[:, 0])) if numbers else np.zeros(0, dtype=int)
-    points = []
-    for i in order:
-        t = rows[numbers[int(i)]]
-        vec = t.objectives or []
-        points.append(FrontPoint(
-            number=t.number, trial_id=t.id, gains=list(t.gains),
-            objectives={o["name"]: float(v) for o, v in zip(objs, vec, strict=True)},
-            cost=t.cost, terms={n: getattr(t, n) for n in TERM_NAMES},
-            metrics={n: getattr(t, n) for n in METRIC_NAMES}, knee=t.number == knee,
-        ))
+    knee = int(numbers[knee_point(F)]) if len(numbers) else None
+    order = np.lexsort((numbers, F[:, 0])) if len(numbers) else np.zeros(0, dtype=np.int64)
+    page = [int(numbers[i]) for i in order[offset: None if limit is None else offset + limit]]
+    wanted = set(page) | ({knee} if knee is not None else set())
+    rows: dict[int, Trial] = {}
+    if wanted:
+        stmt = select(Trial).where(Trial.study_id == study_id, Trial.number.in_(sorted(wanted)))
+        rows = {t.number: t for t in session.scalars(stmt)}
     hist = [list(h) for h in p["history"]]
-    return Front(study_id=study_id, objectives=objs, points=points, knee_number=knee,
+    return Front(study_id=study_id, objectives=objs, count=len(numbers), offset=offset,
+                 points=[_point(rows[n], objs, knee) for n in page],
+                 knee=None if knee is None else _point(rows[knee], objs, knee),
                  hypervolume=hist[-1][1] if hist else None, reference_point=p["ref"], history=hist,
                  evaluations_told=int(hist[-1][0]) if hist else 0)

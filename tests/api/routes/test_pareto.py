@@ -70,6 +70,11 @@ def test_pareto_reports_the_stored_front(client: TestClient, keys: Keys, driven:
     first = [p["objectives"]["mission_time_s"] for p in body["points"]]
     assert first == sorted(first)
     assert body["history"][-1]["evaluations"] == 18 and body["hypervolume"] > 0
+    assert body["count"] == len(expected) and body["knee"]["trial_number"] == body["knee_trial_number"]
+    page = client.get(f"{API}/studies/{driven}/pareto?limit=1&offset=1", headers=keys.reader).json()
+    assert page["points"] == body["points"][1:2] and page["knee"] == body["knee"]
+    assert page["next_offset"] == (2 if len(expected) > 2 else None)
+    assert client.get(f"{API}/studies/{driven}/pareto?limit=0", headers=keys.reader).status_code == 422
     # The CLI prints the same JSON, and its table marks the knee.
     url = client.app.state.store.url
     capsys_out = _cli(["studies", "pareto", str(driven), "--db", url, "--json"])
