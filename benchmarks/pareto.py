@@ -6,7 +6,8 @@ Run: ``.venv/bin/python benchmarks/pareto.py [--quick] [--skip-api] [--skip-tuni
     {"problems": {PROBLEM: {"pymoo_nsga2": {"hv": [5], "median": m},
                             ALGO: {"hv": [5], "median": m, "ratio_to_pymoo": r, "within_2pct": b}}},
      "speed_ms_per_candidate": {ALGO: ms},          # ask + tell, 3,000 trials, 15-D, 3 objectives
-     "api": {...}, "tuning": {...}}                 # see their functions
+     "api": {"p95_ms_pareto": ms, ...},             # GET /pareto, 100,000-trial PostgreSQL study
+     "tuning": {"hypervolume", "extreme_points", "weighted_sum_optimum", ...}}  # see `tuning`
 
 Problems: pymoo's ZDT1-3 (30 variables, 2 objectives) and DTLZ2 (10 variables, 3 objectives),
 10,000 evaluations = population 100 x 100 generations, 5 seeds. Hypervolume (exact, moocore)
@@ -254,27 +255,126 @@ def api(n_trials: int, requests: int) -> dict[str, Any]:
     return out
 
 
+TUNING_OBJECTIVES = ("mission_time_s", "energy_j", "mean_swl_db")
+
+
+def tuning(evals: int, mission: str, db: Path) -> dict[str, Any]:
+    """The tuning problem: NSGA-II on (mission time, energy, mean SWL) against GWO on Eq. 17.
+
+    Both studies: ``mission``, bounded box, manual warm start, seed 0, ``evals`` evaluations,
+    population 100 (NSGA-II) / the paper's 30 (GWO), real simulator on the local pool, a fresh
+    SQLite file. Reports the front's size, hypervolume (its stored reference point) and extreme
+    points (the front's best trial in each objective), and whether GWO's weighted-sum optimum
+    lies on the front (no front point dominates it) or behind it (dominated, with the number of
+    front points that dominate it), in the objectives computed by the same code as the trials'.
+    """
+    from services.executors.local import LocalExecutor
+    from services.store.models import Study, Trial
+    from services.store.testing import migrated_store
+    from services.studies import objectives as objectives_mod
+    from services.studies.pareto import study_front
+    from services.studies.records import stored_result
+    from services.studies.scheduler import Scheduler
+    from services.studies.service import create_study
+
+    if db.exists():
+        db.unlink()
+    store = migrated_store(f"sqlite:///{db}")
+    base = {"mission": mission, "warm_start": "manual", "search_box": "bounded", "seed": 0,
+            "budget": {"max_evaluations": evals}}
+    with store.transaction(write=True) as s:
+        mo = create_study(s, {**base, "name": "pareto-nsga2", "algorithm": "nsga2",
+                              "objectives": list(TUNING_OBJECTIVES)}).id
+        so = create_study(s, {**base, "name": "pareto-gwo", "algorithm": "gwo"}).id
+    ex = LocalExecutor()
+    seconds = {}
+    try:
+        for name, sid in (("nsga2", mo), ("gwo", so)):
+            t0 = time.perf_counter()
+            assert Scheduler(store, ex).drive(sid) == "completed"
+            seconds[name] = time.perf_counter() - t0
+            print(f"tuning: {name} study {sid}, {evals} evaluations on {mission} in {seconds[name]:.0f} s")
+    finally:
+        ex.close()
+    with store.transaction() as s:
+        front = study_front(s, mo)
+        mo_row = s.get(Study, mo)
+        so_row = s.get(Study, so)
+        assert mo_row is not None and so_row is not None
+        objs = objectives_mod.of_spec(mo_row.spec)
+        assert objs is not None
+        best = s.get(Trial, so_row.best_trial_id)
+        assert best is not None
+        ws = objectives_mod.objective_vector(stored_result(best), objs)
+        mo_best = s.get(Trial, mo_row.best_trial_id)
+        assert mo_best is not None
+        n_feasible = s.query(Trial).filter(Trial.study_id == mo, Trial.objectives.is_not(None)).count()
+    names = list(TUNING_OBJECTIVES)
+    P = np.array([[p.objectives[n] for n in names] for p in front.points])
+    extremes = {}
+    for j, n in enumerate(names):
+        p = front.points[int(np.argmin(P[:, j]))]
+        extremes[n] = {"trial_number": p.number, "objectives": p.objectives, "cost": p.cost}
+    out: dict[str, Any] = {
+        "mission": mission, "evaluations": evals, "objectives": names, "seconds": seconds,
+        "front_size": front.count, "feasible_trials": n_feasible, "hypervolume": front.hypervolume,
+        "reference_point": front.reference_point, "extreme_points": extremes,
+        "knee": {"trial_number": front.knee.number, "objectives": front.knee.objectives,
+                 "cost": front.knee.cost} if front.knee else None,
+        "hypervolume_history": front.history[:: max(1, len(front.history) // 30)] + front.history[-1:],
+        "nsga2_best_eq17_cost": mo_best.cost, "gwo_best_eq17_cost": best.cost,
+    }
+    if ws is None:
+        out["weighted_sum_optimum"] = {"trial_number": best.number, "cost": best.cost, "feasible": False}
+    else:
+        w = np.asarray(ws)
+        dominating = int(sum(bool((q <= w).all() and (q < w).any()) for q in P))
+        out["weighted_sum_optimum"] = {
+            "trial_number": best.number, "cost": best.cost, "objectives": dict(zip(names, ws, strict=True)),
+            "dominated_by_front_points": dominating,
+            "position": "behind the front" if dominating else "on the front (no front point dominates it)",
+        }
+    print(f"tuning: front of {front.count} trials, hypervolume {front.hypervolume:.6g} "
+          f"(reference {front.reference_point}); weighted-sum optimum (GWO trial {best.number}, cost "
+          f"{best.cost:.4f}): {out['weighted_sum_optimum'].get('position', 'infeasible')}")
+    for n, e in extremes.items():
+        print(f"tuning: best {n}: trial {e['trial_number']} {e['objectives']}")
+    store.dispose()
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true",
                     help="2 seeds, 3,000 evaluations (not the reported figures)")
     ap.add_argument("--skip-quality", action="store_true")
     ap.add_argument("--skip-api", action="store_true")
+    ap.add_argument("--skip-speed", action="store_true")
     ap.add_argument("--skip-tuning", action="store_true")
     ap.add_argument("--trials", type=int, default=100_000, help="trials of the /pareto study")
     ap.add_argument("--requests", type=int, default=200, help="sequential /pareto requests")
+    ap.add_argument("--out", default=str(OUT / "pareto.json"),
+                    help="the JSON file (updated: the parts skipped keep their earlier figures)")
+    ap.add_argument("--tuning-evals", type=int, default=3000, help="evaluations of each tuning study")
+    ap.add_argument("--mission", default="training_composite", help="the tuning problem's mission")
+    ap.add_argument("--tuning-db", default="/tmp/hushtune-bench-pareto.db", help="its SQLite file")
     args = ap.parse_args()
     OUT.mkdir(exist_ok=True)
-    path = OUT / "pareto.json"
+    path = Path(args.out)
     result: dict[str, Any] = json.loads(path.read_text()) if path.exists() else {}
     result["load_average"] = os.getloadavg()
+    spd = {}
     if not args.skip_quality:
         result["problems"] = quality(2 if args.quick else 5, 3000 if args.quick else EVALS)
-    spd = speed(3000)
-    result["speed_ms_per_candidate"] = {a: v["ms_per_candidate"] for a, v in spd.items()}
-    result["speed"] = spd
+    if not args.skip_speed:
+        spd = speed(3000)
+        result["speed_ms_per_candidate"] = {a: v["ms_per_candidate"] for a, v in spd.items()}
+        result["speed"] = spd
     if not args.skip_api:
         result["api"] = api(args.trials, args.requests)
+    if not args.skip_tuning:
+        result["tuning"] = tuning(args.tuning_evals, args.mission, Path(args.tuning_db))
+    result["load_average_end"] = os.getloadavg()
     path.write_text(json.dumps(result, indent=2))
     print(f"wrote {path}")
 
