@@ -3,6 +3,7 @@
 import { $, applyRoute, navigate, state } from "./core.js";
 import { refreshStudies } from "./studies.js";
 import "./compare.js";
+import "./pareto.js";
 import "./replay.js";
 import "./campaigns.js";
 import "./create.js";
