@@ -215,7 +215,8 @@ def api(n_trials: int, requests: int) -> dict[str, Any]:
     with psycopg.connect(pg, autocommit=True) as conn:
         conn.execute("VACUUM ANALYZE trials")
     assert pareto is not None
-    print(f"inserted {n_trials} trials in {time.time() - t0:.1f} s; front of {len(pareto['front'])} trials; "
+    n_front = pareto["front"]["shape"][0]
+    print(f"inserted {n_trials} trials in {time.time() - t0:.1f} s; front of {n_front} trials; "
           f"update_front median {1e3 * float(np.median(spent)):.2f} ms per generation of 100")
     env = {**os.environ, "HUSHTUNE_DATABASE_URL": url}
     proc = subprocess.Popen(
@@ -246,7 +247,8 @@ def api(n_trials: int, requests: int) -> dict[str, Any]:
     finally:
         proc.terminate()
         proc.wait(timeout=30)
-    out = {"trials": n_trials, "front_size": len(pareto["front"]), "p95_ms_pareto": _p95(times),
+    out = {"trials": n_trials, "front_size": pareto["front"]["shape"][0], "limit": "default (100)",
+           "p95_ms_pareto": _p95(times),
            "median_ms_pareto": float(np.median(times)), "errors": errors, "response_bytes": size,
            "update_front_ms_per_generation_median": 1e3 * float(np.median(spent)),
            "update_front_ms_per_generation_max": 1e3 * float(np.max(spent)), "database": "postgresql"}

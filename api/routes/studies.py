@@ -174,7 +174,7 @@ def get_pareto(
     study_id: StudyId,
     store: StoreDep,
     principal: ReadKey,
-    limit: Annotated[int, Query(ge=1, le=5000)] = 500,
+    limit: Annotated[int, Query(ge=1, le=5000)] = 100,
     offset: Annotated[int, Query(ge=0, le=INT32_MAX)] = 0,
 ) -> ParetoPublic:
     """The Pareto front of a multi-objective study (409 for a single-objective one), a page at a
