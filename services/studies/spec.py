@@ -518,11 +518,17 @@ class StudySpec(_Strict):
 
     @property
     def effective_batch_size(self) -> int:
-        """Candidates asked per generation (explicit, else the population, else 8)."""
+        """Candidates asked per generation (explicit, else the algorithm's population, else 8)."""
         if self.batch_size is not None:
             return self.batch_size
         if self.algorithm in POPULATION_ALGORITHMS:
-            pop = self.settings.get("population") or self.settings.get("swarm") or DEFAULT_POPULATION
+            default = DEFAULT_POPULATION
+            if self.algorithm in MULTI_OBJECTIVE_ALGORITHMS:
+                # NSGA-II / SMS-EMOA default to pymoo's 100; a smaller batch would cut generations short.
+                from services.optimizers import optimizer_class
+
+                default = optimizer_class(self.algorithm).DEFAULTS["population"]
+            pop = self.settings.get("population") or self.settings.get("swarm") or default
             return int(min(max(int(pop), 1), MAX_BATCH_SIZE))
         return DEFAULT_BATCH
 
