@@ -48,7 +48,7 @@ function pick(number) {
 }
 async function load(id) {
   try {
-    front = await api(`/studies/${id}/pareto?limit=5000`);
+    front = await api(`/studies/${id}/pareto?limit=5000&history_points=400`);
     const names = front.objectives.map((o) => o.name);
     fill($("#pf-x"), names, 0); fill($("#pf-y"), names, 1);
     const body = $("#pf-table tbody");

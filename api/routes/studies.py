@@ -176,11 +176,15 @@ def get_pareto(
     principal: ReadKey,
     limit: Annotated[int, Query(ge=1, le=5000)] = 100,
     offset: Annotated[int, Query(ge=0, le=INT32_MAX)] = 0,
+    history_points: Annotated[int, Query(ge=2, le=5000)] = 200,
 ) -> ParetoPublic:
     """The Pareto front of a multi-objective study (409 for a single-objective one), a page at a
-    time, the knee point marked, and its hypervolume after every told generation."""
+    time, the knee point marked, and its hypervolume over the generations (downsampled to
+    `history_points`, the last one kept)."""
     with store.transaction() as session:
-        return pareto_public(study_front(session, study_id, limit=limit, offset=offset))
+        return pareto_public(
+            study_front(session, study_id, limit=limit, offset=offset, history_points=history_points)
+        )
 
 
 @router.post("/{study_id}/trials/{number}/controller", status_code=201, response_model=ControllerPublic)

@@ -41,6 +41,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     par.add_argument("--name", help="the saved controller's name (default study-ID-trial-N)")
     par.add_argument("--limit", type=int_in(1, 1_000_000), help="at most this many points (default: all)")
     par.add_argument("--offset", type=int_in(0, 1_000_000), default=0, help="points skipped (default 0)")
+    par.add_argument("--history-points", type=int_in(2, 5000), default=200,
+                     help="hypervolume history points (default 200, as the API)")
     add_db_argument(par)
     par.add_argument("--json", action="store_true", help="the same JSON as GET /studies/ID/pareto")
     par.set_defaults(func=_pareto)
@@ -189,7 +191,8 @@ def _pareto(args: argparse.Namespace) -> int:
     store = open_database(settings_for(args).database_url)
     with store.transaction() as s:
         # StudyNotFound / NotMultiObjective: one line, exit 2
-        front = study_front(s, args.study_id, limit=args.limit, offset=args.offset)
+        front = study_front(s, args.study_id, limit=args.limit, offset=args.offset,
+                            history_points=args.history_points)
     if args.save is not None:
         if args.save == "knee":
             if front.knee_number is None:

@@ -131,7 +131,8 @@ def _point(t: Any, objs: list[dict[str, Any]], knee: int | None) -> FrontPoint:
     )
 
 
-def study_front(session: Session, study_id: int, *, limit: int | None = None, offset: int = 0) -> Front:
+def study_front(session: Session, study_id: int, *, limit: int | None = None, offset: int = 0,
+                history_points: int | None = None) -> Front:
     """The stored front of a study with its trials' gains and decomposition, one page of it.
 
     Reads the study's spec and front only (not its optimizer state) and only the page's trials.
@@ -161,6 +162,9 @@ def study_front(session: Session, study_id: int, *, limit: int | None = None, of
         cols = [getattr(Trial, c) for c in _POINT_COLUMNS]
         stmt = select(*cols).where(Trial.study_id == study_id, Trial.number.in_(sorted(wanted)))
         rows = {r.number: r for r in session.execute(stmt)}
+    if history_points is not None and len(hist) > history_points:
+        idx = np.unique(np.linspace(0, len(hist) - 1, history_points).round().astype(np.int64))
+        hist = hist[idx]
     history = [[float(n), float(hv)] for n, hv in hist]
     return Front(study_id=study_id, objectives=objs, count=len(numbers), offset=offset,
                  points=[_point(rows[n], objs, knee) for n in page],

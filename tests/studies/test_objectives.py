@@ -77,6 +77,10 @@ def test_study_stores_vectors_and_keeps_the_front(sqlite_store: Store, local_poo
     assert sorted(p.number for p in front.points) == sorted(n for n, m in zip(nums, nd, strict=True) if m)
     hv = [h[1] for h in front.history]
     assert all(b >= a for a, b in itertools.pairwise(hv)) and hv[-1] > 0
+    assert [h[0] for h in front.history] == [6, 12, 18, 24]  # one point per told generation
+    with sqlite_store.transaction() as s:
+        short = study_front(s, sid, history_points=2).history
+    assert short == [front.history[0], front.history[-1]]
     ref = np.asarray(front.reference_point)
     assert front.hypervolume == pytest.approx(float(moocore.hypervolume(F[nd], ref=ref)), rel=1e-12)
     assert sum(p.knee for p in front.points) == 1 and front.knee_number in {p.number for p in front.points}
