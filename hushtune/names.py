@@ -86,11 +86,32 @@ electrical), the energetic mean of the source SWL series, 10 log10(mean 10^(SWL/
 into the whole sphere over the flight (the energetic noise measure, ``sim.params.NoiseObjective``).
 Carried in ``Evaluation.indicators``; not stored as columns."""
 
+OBJECTIVE_QUANTITIES: tuple[str, ...] = (
+    "cost",
+    *TERM_NAMES,
+    "mission_time_s",
+    "energy_j",
+    "mean_power_w",
+    "peak_power_w",
+    "mean_swl_db",
+    "peak_swl_db",
+    "final_distance_m",
+)
+"""What an objective of a multi-objective study may be (``services.studies.objectives``): the
+Eq. 17 total, any weighted Eq. 17 term, or an indicator: mission time [s], energy
+``mean_power_w * mission_time_s`` [J], mean/peak power [W], mean/peak sound power level [dB],
+final distance [m]."""
+MIN_OBJECTIVES: int = 2
+MAX_OBJECTIVES: int = 4
+
 PHYSICS_PRESETS: tuple[str, ...] = ("paper", "realistic")
 """The simulator's physics presets: the paper's model (bit for bit) and the realistic one."""
 
 # --- optimizers -------------------------------------------------------------------------------
-ALGORITHMS: tuple[str, ...] = ("random", "ga", "pso", "gwo", "bo", "cmaes", "sac", "td3")
+ALGORITHMS: tuple[str, ...] = ("random", "ga", "pso", "gwo", "bo", "cmaes", "sac", "td3", "nsga2", "smsemoa",
+                               "parego")
+MULTI_OBJECTIVE_ALGORITHMS: tuple[str, ...] = ("nsga2", "smsemoa", "parego")
+"""The algorithms whose ``tell`` takes an objective vector per candidate (a study's ``objectives``)."""
 
 # --- missions ---------------------------------------------------------------------------------
 MAX_WAYPOINTS: int = 1000

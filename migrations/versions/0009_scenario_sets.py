@@ -7,7 +7,7 @@ study with held-out scenarios ends: the best gains flown over them) and ``trials
 "weight"}`` per scenario). Existing rows keep NULL and mean exactly what they meant.
 
 Revision ID: 0009_scenario_sets
-Revises: 0006_trial_sort_indexes
+Revises: 0008_objectives
 Create Date: 2026-12-21
 """
 
@@ -19,7 +19,7 @@ import sqlalchemy as sa
 from alembic import op
 
 revision: str = "0009_scenario_sets"
-down_revision: str | None = "0006_trial_sort_indexes"
+down_revision: str | None = "0008_objectives"
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 
