@@ -14,6 +14,10 @@ comma-separated seeds, a candidate with one of those seeds raises
 ``InjectedFault`` instead of being simulated, so the retry-then-fail path can be
 exercised with the real simulator for every other candidate. Unset, it has no
 effect.
+
+Fleet emulation (benchmarks and tests only): a scenario with an ``emulation`` part (a study
+created with ``"benchmark": true``) is not simulated: ``worker.emulate`` sleeps a drawn time
+and returns a synthetic cost (evaluation product only).
 """
 
 from __future__ import annotations
@@ -26,6 +30,8 @@ from typing import Any
 from hushtune.names import Product
 
 FAULT_ENV = "HUSHTUNE_FAULT_FAIL_SEEDS"
+EMULATION_KEY = "emulation"
+"""The scenario part of a fleet-emulation study (``worker.emulate``): evaluations sleep instead."""
 
 EVALUATION = Product.EVALUATION
 FLIGHT = Product.FLIGHT
@@ -89,6 +95,10 @@ def evaluate_payload(
     if len(gains) != len(seeds):
         raise ValueError(f"gains and seeds must have the same length, got {len(gains)} and {len(seeds)}")
     _raise_injected(seeds)
+    if scenario.get(EMULATION_KEY) is not None:  # a benchmark study: sleep, do not simulate
+        from worker.emulate import emulate_payload
+
+        return emulate_payload(scenario[EMULATION_KEY], gains, seeds)
     scen = _scenario(json.dumps(scenario, sort_keys=True))
     results = evaluate(np.asarray(gains, dtype=np.float64), scen, np.asarray(seeds, dtype=np.int64))
     return [r.to_dict() for r in results]

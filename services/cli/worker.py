@@ -53,6 +53,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--concurrency", type=_args.workers, default=None, help="worker processes (default: one per core)"
     )
+    p.add_argument(
+        "--pool",
+        choices=("prefork", "threads"),
+        default="prefork",
+        help="prefork (default: one process per slot, for simulation) or threads (many slots in one "
+        "process: for fleet-emulation studies, whose evaluations sleep)",
+    )
     p.add_argument("--max-runtime", type=_args.seconds, metavar="S", help="drain and exit after S seconds")
     p.add_argument("--hostname", type=_args.text(200), help="Celery node name (default celery@HOST-PID)")
     p.add_argument("--log-level", type=_args.log_level, default="INFO")
@@ -87,7 +94,7 @@ def handle(args: argparse.Namespace) -> int:
         "worker",
         f"--loglevel={args.log_level}",
         f"--queues={QUEUE}",
-        "--pool=prefork",
+        f"--pool={args.pool}",
         f"--hostname={args.hostname or f'celery@%h-{os.getpid()}'}",
         "--without-gossip",
         "--without-mingle",

@@ -176,6 +176,13 @@ class Executor(ABC):
     def outstanding(self) -> int:
         """Number of tasks submitted and not yet reported or forgotten."""
 
+    def capacity(self) -> int:
+        """How many tasks the workers can run at once now (an asynchronous study keeps them busy).
+
+        The default is ``parallelism`` (a local pool's size); a fleet measures its workers.
+        """
+        return self.parallelism
+
     @property
     def ready(self) -> bool:
         """Whether the simulator is loaded where tasks run (a local pool's warm-up is over).

@@ -12,6 +12,8 @@ from __future__ import annotations
 import contextlib
 import itertools
 import logging
+import math
+import threading
 import time
 import uuid
 from collections.abc import Iterable, Sequence
@@ -106,6 +108,9 @@ class CeleryExecutor(Executor):
             log.warning("adoption of earlier tasks is unverified here: %s", problem)
         self._pending: dict[str, tuple[Any, list[str]]] = {}
         self.poll_step_s = poll_step_s
+        self._capacity: int | None = None
+        self._capacity_at = -math.inf
+        self._capacity_thread: threading.Thread | None = None
 
     def submit(
         self,
@@ -133,6 +138,43 @@ class CeleryExecutor(Executor):
             self._pending[task_id] = (result, keys)
             assigned.update(dict.fromkeys(keys, task_id))
         return assigned
+
+    CAPACITY_EVERY_S = 10.0
+    """How often the fleet's size is measured (a broadcast to the workers, in a background thread)."""
+
+    def capacity(self) -> int:
+        """The fleet's task slots: the sum of every live worker's pool size, measured from the broker.
+
+        Measured with a ``stats`` broadcast (Celery remote control over the broker) at most every
+        ``CAPACITY_EVERY_S``, in a background thread so the scheduler never waits for it; until
+        the first answer, and when no worker answers, ``parallelism``.
+        """
+        now = time.monotonic()
+        stale = now - self._capacity_at > self.CAPACITY_EVERY_S
+        busy = self._capacity_thread is not None and self._capacity_thread.is_alive()
+        if stale and not busy:
+            self._capacity_at = now
+            self._capacity_thread = threading.Thread(target=self._measure, daemon=True)
+            self._capacity_thread.start()
+        return self._capacity or self.parallelism
+
+    def measure_capacity(self, timeout: float = 1.0) -> int | None:
+        """Ask every worker for its pool size now (blocking up to ``timeout``); their sum, or None."""
+        try:
+            stats = self.app.control.inspect(timeout=timeout).stats() or {}
+        except Exception as exc:  # broker unreachable: keep the last figure
+            log.debug("cannot measure the fleet: %s", exc)
+            return None
+        total = 0
+        for info in stats.values():
+            pool = info.get("pool", {}) if isinstance(info, dict) else {}
+            total += int(pool.get("max-concurrency") or 0)
+        return total or None
+
+    def _measure(self) -> None:
+        found = self.measure_capacity()
+        if found is not None:
+            self._capacity = found
 
     def adopt(self, tasks: dict[str, list[str]]) -> set[str]:
         """Take over tasks an earlier scheduler sent, if the broker or backend still knows them.

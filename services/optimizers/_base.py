@@ -21,6 +21,15 @@ value, so the algorithm receives the unit coordinates it produced, free of
 transform round-off), the best point so far, counters and the warm start.
 All randomness comes from ``self.rng`` (or generators the subclass stores in
 its state), so a restored optimizer continues bit for bit.
+
+Modes (``mode``, issue 14): ``"generational"`` (default) is the behaviour every optimizer
+always had. ``"asynchronous"`` is for a scheduler that tells each result as it arrives and
+asks one replacement per result (``services.studies.asynchronous``): GA, PSO, GWO and CMA-ES
+switch to their steady-state / asynchronous variants (see their modules); BO (constant liar
+over pending points), random search, SAC and TD3 already take asks of any size and tells of
+any subset in any order, and keep their update as it is (the generic fallback: SAC/TD3 train
+on each told result as it arrives, exactly as they do on a partial batch). The mode is part
+of the state only when asynchronous, so a generational state is unchanged to the byte.
 """
 
 from __future__ import annotations
@@ -52,6 +61,8 @@ MAX_POPULATION = 1024
 """Largest population of GA, PSO, GWO and CMA-ES (the scheduler's ``MAX_BATCH_SIZE``)."""
 MAX_PLANNED_EVALUATIONS = 1_000_000
 """Largest ``planned_evaluations`` (the study budget's own cap, ``MAX_EVALUATIONS``)."""
+MODES = ("generational", "asynchronous")
+"""How the scheduler drives an optimizer (module docstring)."""
 
 
 def _shown(value: Any) -> str:
@@ -99,7 +110,10 @@ class Optimizer(ABC):
 
     # --- construction -------------------------------------------------------------------------
     def __init__(self, settings: dict[str, Any] | None, box: Box, seed: int,
-                 warm_start: Any = None) -> None:
+                 warm_start: Any = None, mode: str = "generational") -> None:
+        if mode not in MODES:
+            raise FieldError("mode", f"must be one of {list(MODES)}, got {_shown(mode)}")
+        self.mode = mode
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
         self.settings = self.resolve_settings(settings)
@@ -259,6 +273,11 @@ class Optimizer(ABC):
         return self._warm_u
 
     @property
+    def asynchronous(self) -> bool:
+        """Whether the optimizer runs its asynchronous variant (module docstring)."""
+        return self.mode == "asynchronous"
+
+    @property
     def planned_evaluations(self) -> int | None:
         return self.settings.get("planned_evaluations")
 
@@ -275,7 +294,7 @@ class Optimizer(ABC):
             "tags": encode_array(np.stack([self._pending[i][2] for i in ids]) if ids
                                  else np.zeros((0, 2), np.int64)),
         }
-        return {
+        out = {
             "format": STATE_FORMAT,
             "algorithm": self.algorithm,
             "settings": dict(self.settings),
@@ -291,6 +310,9 @@ class Optimizer(ABC):
             "pending": pend,
             "algo": self._state(),
         }
+        if self.asynchronous:
+            out["mode"] = self.mode
+        return out
 
     @classmethod
     def from_state(cls, state: dict[str, Any]) -> Optimizer:
@@ -299,6 +321,7 @@ class Optimizer(ABC):
             got = state.get("format") if isinstance(state, dict) else type(state).__name__
             raise ValueError(f"state: unsupported format {got!r}; expected a dict from Optimizer.state()")
         obj = cls.__new__(cls)
+        obj.mode = str(state.get("mode", "generational"))
         obj.settings = cls.resolve_settings(state["settings"])
         obj.box = Box.from_dict(state["box"])
         obj.dim = obj.box.dim

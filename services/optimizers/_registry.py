@@ -63,7 +63,7 @@ def describe_algorithms() -> list[dict[str, Any]]:
 def _split_spec(spec: Any) -> tuple[str, dict[str, Any]]:
     if not isinstance(spec, dict):
         raise TypeError(f"spec must be a dict {{'algorithm', 'settings'}}, got {type(spec).__name__}")
-    unknown = set(spec) - {"algorithm", "settings"}
+    unknown = set(spec) - {"algorithm", "settings", "mode"}
     if unknown:
         raise ValueError(f"spec: unknown field(s) {sorted(unknown)}")
     if "algorithm" not in spec:
@@ -79,8 +79,9 @@ def make_optimizer(spec: dict[str, Any], dim: int, bounds: Any, seed: int,
     """Build a fresh optimizer.
 
     Args:
-        spec: ``{"algorithm": name, "settings": {...}}``; settings override the paper defaults
-            and may include ``planned_evaluations``.
+        spec: ``{"algorithm": name, "settings": {...}, "mode": ...}``; settings override the paper
+            defaults and may include ``planned_evaluations``; ``mode`` is ``"generational"``
+            (default) or ``"asynchronous"`` (``services.optimizers._base``).
         dim: number of coordinates (15 for the PID gains).
         bounds: a `Box`, ``"bounded"``/``"wide"``, ``(lower, upper)`` or a dict with
             ``lower``/``upper``/``log``/``knee`` (see `services.optimizers.box.parse_bounds`).
@@ -98,7 +99,7 @@ def make_optimizer(spec: dict[str, Any], dim: int, bounds: Any, seed: int,
         raise ValueError(f"dim must be a positive integer, got {dim!r}")
     dim = int(dim)
     box = parse_bounds(bounds, dim)
-    return cls(settings, box, seed, warm_start)
+    return cls(settings, box, seed, warm_start, mode=spec.get("mode", "generational"))
 
 
 def restore(spec: dict[str, Any], state: dict[str, Any]) -> Optimizer:
@@ -112,6 +113,10 @@ def restore(spec: dict[str, Any], state: dict[str, Any]) -> Optimizer:
     if not isinstance(state, dict) or state.get("algorithm") != name:
         got = state.get("algorithm") if isinstance(state, dict) else None
         raise ValueError(f"spec.algorithm {name!r} does not match the state's algorithm {got!r}")
+    mode = spec.get("mode", "generational")
+    if state.get("mode", "generational") != mode:
+        raise ValueError(f"spec.mode {mode!r} does not match the state's mode "
+                         f"{state.get('mode', 'generational')!r}")
     resolved = cls.resolve_settings(settings)
     stored = state.get("settings", {})
     for key, value in resolved.items():

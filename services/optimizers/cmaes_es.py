@@ -21,6 +21,13 @@ JSON (every attribute of the `cmaes.CMA` object, type-tagged), not a pickle.
   (asked beyond ``population``) and late results of older generations only update
   the best point.
 - The warm start is asked first, outside any generation.
+- Asynchronous mode: candidates are asked one at a time as results arrive (so more than one
+  population ahead), and the first ``population`` results to arrive are told together,
+  whatever generation drew them: a candidate drawn from an older distribution is told as if
+  it came from the current one, which `cmaes` allows (its ``tell`` takes any solutions) and
+  which is the "injected solutions" case of Hansen, "Injecting external solutions into
+  CMA-ES", arXiv:1110.4181 (2011). With ``population`` results per update and at most a fleet's
+  worth of lag, the distribution moves as in the generational run, only on staler samples.
 """
 
 from __future__ import annotations
@@ -83,7 +90,7 @@ class CmaEs(Optimizer):
 
     def _tell(self, U: np.ndarray, tags: np.ndarray, costs: np.ndarray) -> None:
         for u, (gen, _), c in zip(U, tags, costs, strict=True):
-            if gen != self.cma.generation:
+            if gen == _WARM_TAG or (gen != self.cma.generation and not self.asynchronous):
                 continue
             self._told_u.append(u)
             self._told_c.append(float(c))

@@ -18,6 +18,14 @@ beat random search on shifted 15-D Ackley in 3,000 evaluations (median 18.9 vs
 Rosenbrock (`benchmarks/optimizers.py` problems, 5 seeds).
 
 Individuals not told by the time the next generation is built count as failed.
+
+Asynchronous mode: a steady-state GA with tournament replacement (Syswerda, "A study of
+reproduction in generational and steady-state genetic algorithms", FOGA 1991; replacement of
+the loser of a reverse tournament as in Goldberg & Deb, FOGA 1991). The first ``population``
+asks are the initial population; every later ask is one child (``selection`` of two parents
+among the individuals told so far, ``crossover``, ``mutation``); when a child's result
+arrives, it replaces the worst of ``tournament_size`` random individuals if it is better. An
+initial individual's result fills its own slot. Tags: ``(0, slot)`` initial, ``(1, -1)`` child.
 """
 
 from __future__ import annotations
@@ -69,6 +77,38 @@ class GeneticAlgorithm(PopulationOptimizer):
     def _init_population(self) -> None:
         self.cost = np.full(self.pop.shape[0], np.inf)
 
+    def _ask(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        if not self.asynchronous:
+            return super()._ask(n)
+        s = self.settings
+        U = np.empty((n, self.dim))
+        tags = np.zeros((n, 2), np.int64)
+        for k in range(n):
+            if self._ready and self._fresh[self._ready[0]]:
+                slot = self._ready.pop(0)
+                self._fresh[slot] = False
+                U[k], tags[k] = self.pop[slot], (0, slot)
+                continue
+            par = select_parents(self.cost, 1, s["selection"], int(s["tournament_size"]), self.rng)
+            c1, _ = crossover(self.pop[par[:, 0]], self.pop[par[:, 1]], s["crossover_rate"], s["crossover"],
+                              self.rng)
+            U[k] = mutate(c1, s["mutation_rate"], s["mutation_scale"], s["mutation"], self.rng)[0]
+            tags[k] = (1, -1)
+        return U, tags
+
+    def _tell_async(self, U: np.ndarray, tags: np.ndarray, costs: np.ndarray) -> None:
+        N = self.pop.shape[0]
+        k = min(int(self.settings["tournament_size"]), N)
+        for u, (kind, slot), c in zip(U, tags, costs, strict=True):
+            if kind == 0:
+                self.cost[slot] = c
+                continue
+            entrants = self.rng.choice(N, size=k, replace=False)
+            loser = int(entrants[np.argmax(self.cost[entrants])])  # inf (not told, failed) loses first
+            if c < self.cost[loser]:
+                self.pop[loser] = u
+                self.cost[loser] = c
+
     def _advance(self) -> None:
         s = self.settings
         N, e = self.pop.shape[0], self.n_elite
@@ -87,6 +127,9 @@ class GeneticAlgorithm(PopulationOptimizer):
         self._queue = list(range(e, N))
 
     def _tell(self, U: np.ndarray, tags: np.ndarray, costs: np.ndarray) -> None:
+        if self.asynchronous:
+            self._tell_async(U, tags, costs)
+            return
         for (gen, slot), c in zip(tags, costs, strict=True):
             if gen == self.generation:
                 self.cost[slot] = c  # late results of older generations only update the best

@@ -33,6 +33,12 @@ The plan, in order of precedence:
 
 A scheduler whose measured rate changes may call `GreyWolf.replan`; the new
 plan is part of the state, so a restore continues identically.
+
+Asynchronous mode: the leaders are updated as each result arrives, and the wolf whose result
+arrived first moves next (Eq. 23-25 on its own row with the current leaders), the asynchronous
+scheme of Koh et al. 2006 (``services.optimizers._population``) applied to GWO's leader update;
+``a`` follows the told evaluations, ``t = told // population``, so it falls on the same plan.
+No published asynchronous GWO is followed to the letter.
 """
 
 from __future__ import annotations
@@ -115,7 +121,18 @@ class GreyWolf(PopulationOptimizer):
             self.pop = gwo_step(self.pop, leaders, self.a, self.rng)
         self._queue = list(range(self.pop.shape[0]))
 
+    def _move(self, slot: int) -> np.ndarray:
+        self.generation = self.n_told // self.settings["population"]
+        known = int(np.isfinite(self.leader_cost).sum())
+        if known == 0:
+            return self.rng.random(self.dim)
+        leaders = self.leaders.copy()
+        leaders[known:] = leaders[0]
+        return gwo_step(self.pop[slot:slot + 1], leaders, self.a, self.rng)[0]
+
     def _tell(self, U: np.ndarray, tags: np.ndarray, costs: np.ndarray) -> None:
+        if self.asynchronous:
+            self._told_async(tags)
         for u, c in zip(U, costs, strict=True):
             if not c < self.leader_cost[2]:
                 continue

@@ -5,6 +5,9 @@ Velocities are clamped to ``v_max`` (0.2 of each coordinate's range) and
 particles hitting a wall stop there in that coordinate (absorbing walls, see
 `services.optimizers._swarm.pso_step`). Initial velocities are uniform in
 ``[-v_max, v_max]``.
+
+Asynchronous mode: a particle moves (Eq. 21-22 on its own row, with the global best as told so
+far) as soon as its result arrives (Koh et al. 2006, see ``services.optimizers._population``).
 """
 
 from __future__ import annotations
@@ -50,7 +53,17 @@ class ParticleSwarm(PopulationOptimizer):
         self.generation += 1
         self._queue = list(range(self.pop.shape[0]))
 
+    def _move(self, slot: int) -> np.ndarray:
+        s = self.settings
+        i = slice(slot, slot + 1)
+        x, v = pso_step(self.pop[i], self.vel[i], self.pbest[i], self.gbest, s["inertia"], s["c1"],
+                        s["c2"], s["v_max"], self.rng)
+        self.vel[slot] = v[0]
+        return x[0]
+
     def _tell(self, U: np.ndarray, tags: np.ndarray, costs: np.ndarray) -> None:
+        if self.asynchronous:
+            self._told_async(tags)
         for u, (_, slot), c in zip(U, tags, costs, strict=True):
             if c < self.pbest_cost[slot]:
                 self.pbest_cost[slot] = c

@@ -281,6 +281,10 @@ class Trial(_EvaluationColumns, Base):
     completed_at: Mapped[dt.datetime | None] = mapped_column(UTCDateTime)
     # Active study seconds (summed across restarts) when the trial finished: convergence vs wall time.
     elapsed_s: Mapped[float | None] = mapped_column(Double)
+    # Asynchronous studies (migration 0007): 1-based position in the optimizer's tell sequence, and
+    # the number of results told when the trial was asked. NULL in generational studies.
+    told_seq: Mapped[int | None] = mapped_column(Integer)
+    asked_after: Mapped[int | None] = mapped_column(Integer)
 
     __table_args__ = (
         UniqueConstraint("study_id", "number", name="uq_trials_study_id_number"),

@@ -216,6 +216,20 @@ class Generation:
         self._check_origin(slot)
         self._slots[slot.key] = slot
 
+    def remove(self, key: str) -> None:
+        """Drop a FINAL slot (an asynchronous study told it); unknown keys are ignored.
+
+        Raises:
+            ValueError: the slot is not FINAL, or other slots follow it.
+        """
+        slot = self._slots.get(key)
+        if slot is None:
+            return
+        if slot.state is not SlotState.FINAL or self.followers(key):
+            raise ValueError(f"slots: {key!r} is not final (or is followed); it cannot be removed")
+        del self._slots[key]
+        self._adoptable.pop(key, None)
+
     def _check_origin(self, slot: Slot) -> None:
         if slot.origin is None:
             return

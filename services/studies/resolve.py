@@ -125,14 +125,43 @@ def build_scenario(spec: StudySpec, session: Session | None = None) -> dict[str,
     weights = CostWeights()
     if spec.cost_weights:
         weights = dataclasses.replace(weights, **spec.cost_weights)
-    return Scenario(mission=mission, turbulence=turbulence, cost_weights=weights, physics=physics).to_dict()
+    out = Scenario(mission=mission, turbulence=turbulence, cost_weights=weights, physics=physics).to_dict()
+    if spec.emulation is not None:
+        out[EMULATION_KEY] = emulation_part(spec)
+    return out
+
+
+EMULATION_KEY = "emulation"
+"""The scenario part of a fleet-emulation study (``worker.evaluate.EMULATION_KEY``)."""
+
+
+def emulation_part(spec: StudySpec) -> dict[str, Any]:
+    """What a worker needs to emulate a study's evaluations (``worker.emulate``): timing, function, box."""
+    from services.optimizers import parse_bounds
+
+    assert spec.emulation is not None
+    box = parse_bounds(spec.bounds(), 15)
+    return {**spec.emulation.model_dump(mode="json"), "lower": [float(v) for v in box.lower],
+            "upper": [float(v) for v in box.upper]}
+
+
+def simulated_part(scenario: dict[str, Any]) -> dict[str, Any]:
+    """The scenario without its emulation part (what ``sim.params.Scenario.from_dict`` reads)."""
+    return {k: v for k, v in scenario.items() if k != EMULATION_KEY}
 
 
 def scenario_key(scenario: dict[str, Any]) -> str:
-    """The sha256 key of a scenario dict (``Scenario.key``)."""
+    """The sha256 key of a scenario dict (``Scenario.key``; an emulation part is hashed in)."""
+    import hashlib
+    import json
+
     from sim.params import Scenario
 
-    return Scenario.from_dict(scenario).key()
+    key = Scenario.from_dict(simulated_part(scenario)).key()
+    if scenario.get(EMULATION_KEY) is None:
+        return key
+    text = json.dumps([key, scenario[EMULATION_KEY]], sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def resolve_warm_start(spec: StudySpec, session: Session | None = None) -> list[float] | None:

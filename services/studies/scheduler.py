@@ -33,6 +33,10 @@ killed at any point and resumed produces exactly the trials of an
 uninterrupted run (for the evaluation and target-cost budgets). The baseline
 is evaluated beside the trials and changes none of them.
 
+Asynchronous studies (``"mode": "asynchronous"``) do not have generations: they keep the
+fleet's size of candidates in flight and tell each result as it arrives, in an order recorded
+on the trials, so their resume is replayable too (``services.studies.asynchronous``).
+
 Evaluation cache (``services.studies.cache``): in a deterministic scenario a candidate that
 was already simulated in the study is completed from the stored trial when it is asked (never
 sent), and a candidate that repeats an earlier one of its own generation waits for that one's
@@ -362,6 +366,8 @@ class Scheduler:
                 warm_start=study.warm_start_gains,
             )
         ctx = _Ctx(study_id=study.id, spec=spec, scenario=study.scenario, optimizer=optimizer)
+        if spec.mode == "asynchronous":
+            return ctx  # no evaluation cache (yet) in asynchronous mode
         if self.evaluation_cache and deterministic(study.scenario, spec.turbulence.seeding):
             ctx.cache = self._load_cache(s, study)
         return ctx
@@ -401,7 +407,12 @@ class Scheduler:
         The tell of the previous generation, the budget check, the ask of the next
         generation and its trials (written ``running``, attempt 1) share ONE fenced
         transaction, so the committed optimizer state always matches the trials.
+        An asynchronous study runs to its end here (``services.studies.asynchronous``).
         """
+        if ctx.spec.mode == "asynchronous":
+            from services.studies.asynchronous import AsyncRun
+
+            return AsyncRun(self, ctx).run()
         with self.store.transaction(write=True) as s:
             study = self._fence(s, ctx)
             stop = self._control(s, study, ctx)

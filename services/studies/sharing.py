@@ -94,6 +94,21 @@ class SharedExecutor:
         self._own.update(assigned.values())
         return assigned
 
+    def submit_exact(self, scenario: dict[str, Any], chunks: Sequence[Sequence[Item]]) -> dict[str, str]:
+        """Submit study items in exactly these chunks, one task each (no tapering; asynchronous studies)."""
+        assigned: dict[str, str] = {}
+        taper = self.executor.taper
+        self.executor.taper = False
+        try:
+            for chunk in chunks:
+                if chunk:
+                    sent = self.executor.submit(scenario, list(chunk), len(chunk), product=EVALUATION)
+                    assigned.update(sent)
+        finally:
+            self.executor.taper = taper
+        self._own.update(assigned.values())
+        return assigned
+
     def adopt(self, tasks: dict[str, list[str]]) -> set[str]:
         """Adopt earlier study tasks; the found ones become the studies' own."""
         found = self.executor.adopt(tasks) if tasks else set()

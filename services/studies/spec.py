@@ -32,6 +32,15 @@ Fields:
   (active wall time summed across restarts) and ``target_cost``.
 - ``seed``, ``batch_size`` (candidates asked per generation; default: the
   algorithm's population, else 8).
+- ``mode``: ``"generational"`` (default: ask a batch, wait for all of it, tell it in trial
+  order) or ``"asynchronous"`` (keep the fleet's size of candidates in flight and tell each
+  result as it arrives, in an order recorded on the trials: ``services.studies.asynchronous``).
+- ``emulation`` (benchmarks and tests only, with ``"benchmark": true``): evaluations sleep a
+  drawn time instead of simulating and return a synthetic cost (``worker.emulate``):
+  ``{"median_s", "sigma", "function"}``.
+
+The three fields above are stored only when they differ from their defaults, so the stored
+spec of every other study is what it was before they existed.
 
 Every value is checked here, before anything is written, against what the study needs and what
 the database can store (``hushtune.limits``): ids fit their ``INTEGER`` columns, strings carry no
@@ -48,7 +57,16 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, Literal, get_args
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    SerializerFunctionWrapHandler,
+    field_validator,
+    model_serializer,
+    model_validator,
+)
 
 from hushtune.errors import FieldError
 from hushtune.limits import INT32_MAX, SEED_MAX, printable, text_problem
@@ -363,6 +381,28 @@ class Budget(_Strict):
         return self
 
 
+EMULATION_FUNCTION_NAMES = ("sphere", "rastrigin", "ackley", "rosenbrock")
+"""``worker.emulate.EMULATION_FUNCTIONS`` (checked in tests: the services do not import the worker)."""
+MAX_EMULATED_S = 600.0
+MODES = ("generational", "asynchronous")
+
+
+class EmulationSpec(_Strict):
+    """A fleet-emulation objective (``worker.emulate``): sleep around ``median_s``, synthetic cost."""
+
+    median_s: float = Field(gt=0, le=MAX_EMULATED_S)
+    sigma: float = Field(0.5, ge=0, le=3.0)
+    function: Literal["sphere", "rastrigin", "ackley", "rosenbrock"] = "rastrigin"
+
+
+EMULATION_NEEDS_BENCHMARK = (
+    'a fleet-emulation objective sleeps instead of simulating; it is for benchmarks and tests only '
+    'and needs "benchmark": true'
+)
+_OPTIONAL_DEFAULTS: dict[str, Any] = {"mode": "generational", "emulation": None, "benchmark": False}
+"""Fields stored only when set (so older studies' stored specs stay equal to their re-parsed form)."""
+
+
 class StudySpec(_Strict):
     """A study as submitted (see the module docstring for every field)."""
 
@@ -391,6 +431,28 @@ class StudySpec(_Strict):
     batch_size: int | None = Field(None, ge=1, le=MAX_BATCH_SIZE)
     failure_penalty: float = Field(1e6, gt=0, le=1e12)
     campaign_id: DbId | None = None
+    mode: Literal["generational", "asynchronous"] = Field(
+        "generational",
+        description='"generational" (default) or "asynchronous": tell each result as it arrives.',
+    )
+    benchmark: bool = Field(False, description="Allow a benchmark-only objective (emulation).")
+    emulation: EmulationSpec | None = Field(
+        None, description="Benchmarks/tests only (needs benchmark: true): sleep instead of simulating."
+    )
+
+    @model_validator(mode="after")
+    def _emulation_needs_benchmark(self) -> StudySpec:
+        if self.emulation is not None and not self.benchmark:
+            raise ValueError(f"emulation: {EMULATION_NEEDS_BENCHMARK}")
+        return self
+
+    @model_serializer(mode="wrap")
+    def _drop_unset_options(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        out = handler(self)
+        for key, default in _OPTIONAL_DEFAULTS.items():
+            if key in out and out[key] == default:
+                del out[key]
+        return out
 
     @field_validator("algorithm")
     @classmethod
@@ -448,12 +510,16 @@ class StudySpec(_Strict):
         """The ``{"algorithm", "settings"}`` dict of ``services.optimizers.make_optimizer``.
 
         ``planned_evaluations`` is filled from the evaluation budget unless given,
-        so budget-aware schedules (GWO's ``a``) end on time.
+        so budget-aware schedules (GWO's ``a``) end on time; ``mode`` is there only when
+        asynchronous (so a generational optimizer is built exactly as before).
         """
         settings = dict(self.settings)
         if "planned_evaluations" not in settings and self.budget.max_evaluations is not None:
             settings["planned_evaluations"] = self.budget.max_evaluations
-        return {"algorithm": self.algorithm, "settings": settings}
+        out: dict[str, Any] = {"algorithm": self.algorithm, "settings": settings}
+        if self.mode != "generational":
+            out["mode"] = self.mode
+        return out
 
     def bounds(self) -> Any:
         """The search box in the form ``services.optimizers.parse_bounds`` accepts."""
@@ -551,6 +617,8 @@ def parse_spec(data: Any) -> StudySpec:
     if isinstance(data, StudySpec):
         check_settings(data)
         return data
+    if isinstance(data, dict) and data.get("emulation") is not None and data.get("benchmark") is not True:
+        raise FieldError("emulation", EMULATION_NEEDS_BENCHMARK)
     try:
         spec = StudySpec.model_validate(data)
     except ValidationError as exc:
