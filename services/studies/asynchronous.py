@@ -39,7 +39,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from sqlalchemy import insert, select
+from sqlalchemy import func, insert, select, update
 
 from hushtune.names import FINAL_TRIAL_STATUSES, N_GAINS, StudyStatus, TrialStatus
 from services.executors.source import DISPATCH_EVERY_S
@@ -52,8 +52,11 @@ if TYPE_CHECKING:
 
 TARGET_TASK_S = 2.0
 """The task length the chunk size aims at [s] (issue 14: 2-5 s)."""
-QUEUE_MARGIN = 0.1
-"""Tasks queued beyond the fleet's slots (fraction, at least 2): a worker that finishes finds work."""
+SHARE_EVERY_S = 5.0
+"""How often a study recounts the studies it shares the fleet with [s]."""
+QUEUE_MARGIN = 0.25
+"""Tasks queued beyond the fleet's slots (fraction, at least 2): a worker that finishes finds work
+while the scheduler ingests (one ingest of a busy fleet takes 50-100 ms on this machine)."""
 
 
 def in_flight_target(capacity: int, chunk: int) -> int:
@@ -123,6 +126,9 @@ class AsyncRun:
         self.gen = sched._generation([])
         self.meter = _Meter()
         self.draining = False
+        self._unrecorded: dict[str, str] = {}
+        self._share_at = -math.inf
+        self._running = 1
 
     # ------------------------------------------------------------------ the loop
     def run(self) -> Driven | None:
@@ -142,6 +148,7 @@ class AsyncRun:
             now = time.monotonic()
             with sched.store.transaction(write=True) as s:
                 study = sched._fence(s, ctx)
+                self._record_tasks(s)
                 actions: list[Action] = []
                 for out in outcomes:
                     actions.extend(self.gen.on_outcome(out))
@@ -258,15 +265,35 @@ class AsyncRun:
         cap = self.sched.chunk_size or self.sched.executor.chunk_size
         return chunk_for(self.meter.seconds, cap)
 
-    def target(self) -> int:
-        """Candidates to keep in flight now: the measured fleet size times the chunk, plus a margin."""
-        return in_flight_target(self.sched.executor.capacity(), self.chunk())
+    def target(self, s: Any) -> int:
+        """Candidates to keep in flight now: this study's share of the measured fleet times the chunk.
+
+        The share is the fleet's slots divided by the studies running now (leased, on any
+        scheduler; counted every ``SHARE_EVERY_S``): equal shares, so several asynchronous studies
+        split a fleet evenly whichever schedulers drive them.
+        """
+        now = time.monotonic()
+        if now - self._share_at > SHARE_EVERY_S:
+            self._share_at = now
+            self._running = max(
+                1,
+                int(
+                    s.scalar(
+                        select(func.count())
+                        .select_from(Study)
+                        .where(Study.status == StudyStatus.RUNNING, Study.lease_expires_at > utcnow())
+                    )
+                    or 1
+                ),
+            )
+        share = max(1, math.ceil(self.sched.executor.capacity() / self._running))
+        return in_flight_target(share, self.chunk())
 
     def _top_up(self, s: Any, study: Study) -> list[Slot]:
         """Ask and write as many candidates as there are free places (one ask; same transaction)."""
         if self.draining:
             return []
-        n = self.target() - sum(1 for sl in self.gen if not sl.key.startswith(BASELINE_PREFIX))
+        n = self.target(s) - sum(1 for sl in self.gen if not sl.key.startswith(BASELINE_PREFIX))
         if study.max_evaluations is not None:
             n = min(n, study.max_evaluations - study.next_number)
         if n <= 0:
@@ -318,7 +345,26 @@ class AsyncRun:
             ctx.scenario, [[sl.item for sl in slots[i : i + size]] for i in range(0, len(slots), size)]
         )
         self.gen.sent(assigned, time.monotonic())
-        sched._record_tasks(ctx, assigned)
+        if sched.shared.adopts:
+            self._unrecorded.update(assigned)
+
+    def _record_tasks(self, s: Any) -> None:
+        """Store which task carries each fresh trial, in the next ingest transaction (one statement).
+
+        As in the generational loop, a crash before this write leaves no task id and the successor
+        sends those trials again (the first result wins); folding it into the next transaction
+        saves a transaction per ingest.
+        """
+        if not self._unrecorded:
+            return
+        params = [
+            {"id": key_id(k), "task_id": t}
+            for k, t in self._unrecorded.items()
+            if not k.startswith(BASELINE_PREFIX)
+        ]
+        self._unrecorded = {}
+        if params:
+            s.execute(update(Trial), params)
 
 
 __all__ = ["TARGET_TASK_S", "AsyncRun", "baseline_key", "chunk_for", "in_flight_target", "replay"]

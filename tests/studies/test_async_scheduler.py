@@ -64,7 +64,7 @@ def test_generational_spec_is_stored_as_before_and_emulation_needs_the_flag() ->
 
 
 def test_in_flight_follows_the_fleet_and_the_task_length() -> None:
-    assert in_flight_target(256, 1) == 256 + 26
+    assert in_flight_target(256, 1) == 256 + 64
     assert in_flight_target(1, 1) == 3
     assert (
         chunk_for(None, 8) == 1

@@ -1,0 +1,82 @@
+"""Kill -9 the scheduler of asynchronous studies mid-run, start a new one: the run replays exactly.
+
+For every algorithm in asynchronous mode (fleet-emulation objective, real ``hushtune
+scheduler`` processes with their local pool): each scheduler is SIGKILLed while a study is in
+the middle of its budget, until a last one finishes every study. Then:
+
+- every trial recorded at the kill is unchanged afterwards (gains, seed order, and for the told
+  ones their cost and position in the tell order): the resumed study continues from the record;
+- the final run replays from its recorded order on a fresh optimizer, asking exactly the stored
+  gains and ending in exactly the stored optimizer state (an uninterrupted run that saw the
+  same arrival order), and every study ends with exactly its budget.
+"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from sqlalchemy import select
+
+from services.optimizers import ALGORITHMS
+from services.store.models import Study
+from services.store.testing import migrated_store
+from services.studies.service import create_study
+from services.studies.testing import hushtune, kill9, python_env, stop
+from tests.studies.async_helpers import async_spec, check_replay, recorded
+
+N = 24
+
+
+@pytest.mark.fault
+@pytest.mark.slow
+def test_killed_scheduler_resumes_async_studies_from_the_recorded_order(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    url = f"sqlite:///{tmp_path / 'kill-async.db'}"
+    store = migrated_store(url)
+    with store.transaction(write=True) as s:
+        victims = {
+            alg: create_study(s, async_spec(f"victim-{alg}", alg, N, median_s=0.05)).id for alg in ALGORITHMS
+        }
+    env = python_env(HUSHTUNE_LEASE_TTL_S="1.5", HUSHTUNE_POLL_INTERVAL_S="0.2")
+    at_kill: dict[str, list[tuple]] = {}
+    deadline = time.monotonic() + 300
+    open_ids = list(victims.values())
+    while time.monotonic() < deadline:
+        with store.transaction() as s:
+            open_ids = list(s.scalars(select(Study.id).where(Study.status.in_(("queued", "running")))))
+        if not open_ids:
+            break
+        proc = hushtune(
+            "scheduler", "--db", url, "--until-idle", "--workers", "1", "--chunk-size", "1",
+            env=env, log=tmp_path / "scheduler.log",
+        )  # fmt: skip
+        target = None
+        while proc.poll() is None and time.monotonic() < deadline:
+            with store.transaction() as s:
+                for alg, sid in victims.items():
+                    st = s.get(Study, sid)
+                    assert st is not None
+                    if alg not in at_kill and st.status == "running" and 5 <= st.n_done <= N - 6:
+                        target = alg
+                        break
+            if target:
+                kill9(proc)
+                at_kill[target] = recorded(store, victims[target])
+                break
+            time.sleep(0.01)
+        stop(proc)
+    assert not open_ids, (tmp_path / "scheduler.log").read_text()[-3000:]
+    assert set(at_kill) == set(ALGORITHMS), sorted(at_kill)
+
+    for alg, sid in victims.items():
+        with store.transaction() as s:
+            st = s.get(Study, sid)
+            assert st is not None
+            assert (st.status, st.n_done, st.next_number) == ("completed", N, N), alg
+        final = {r[0]: r for r in recorded(store, sid)}
+        for number, _status, gains, cost, asked_after, told_seq in at_kill[alg]:
+            f = final[number]
+            assert (f[2], f[4]) == (gains, asked_after), (alg, number)
+            if told_seq is not None:
+                assert (f[3], f[5]) == (cost, told_seq), (alg, number)
+        check_replay(store, sid)
