@@ -8,9 +8,12 @@ sleeps a log-normal time around ``--median`` and returns a 15-D Rastrigin cost o
 
 Figures per run (``mode`` in generational, asynchronous; ``workers`` the fleet's slots):
 
-- ``efficiency[mode][workers]``: busy worker-seconds (the sleeps of every completed trial)
-  over available worker-seconds (every live slot from the first study's start to the last
-  study's end; a killed slot stops being available when it dies);
+- ``efficiency[mode][workers]``: busy worker-seconds (the sleeps of the completed trials, each
+  the interval ``[completed_at - eval_wall_time_s, completed_at]``, clipped to the window) over
+  available worker-seconds (every live slot over the window; a killed slot stops being
+  available when it dies). The window runs from the moment every study is running (the
+  schedulers are separate processes that start a few seconds apart on 2 loaded cores) to the
+  last study's end, so the drain of the last evaluations counts against the fleet;
 - ``evals_per_s[mode][workers]``: completed trials per second over that window;
 - ``scheduler_cpu_ms_per_trial[workers]``: the scheduler processes' CPU time (user + system,
   ``/proc``) from the start of the run to its end, per trial (asynchronous mode);
@@ -103,7 +106,9 @@ def spec(i: int, mode: str, budget: int, median: float, sigma: float) -> dict[st
 class Fleet:
     """Emulated worker processes: ``slots`` in processes of at most SLOTS_PER_PROCESS threads."""
 
-    def __init__(self, broker: str, slots: int, slow_fraction: float, log_dir: Path, env: dict[str, str]) -> None:
+    def __init__(
+        self, broker: str, slots: int, slow_fraction: float, log_dir: Path, env: dict[str, str]
+    ) -> None:
         self.procs: list[dict[str, Any]] = []
         n_slow = round(slow_fraction * slots)
         groups = [(n_slow, True), (slots - n_slow, False)]
@@ -117,10 +122,20 @@ class Fleet:
                 if slow:
                     penv[SLOWDOWN_ENV] = "3"
                 proc = hushtune(
-                    "worker", "--broker", broker, "--pool", "threads", "--concurrency", str(c),
-                    "--hostname", f"fleet{i}@%h", "--log-level", "WARNING",
-                    env=penv, log=log_dir / f"worker{i}.log",
-                )  # fmt: skip
+                    "worker",
+                    "--broker",
+                    broker,
+                    "--pool",
+                    "threads",
+                    "--concurrency",
+                    str(c),
+                    "--hostname",
+                    f"fleet{i}@%h",
+                    "--log-level",
+                    "WARNING",
+                    env=penv,
+                    log=log_dir / f"worker{i}.log",
+                )
                 self.procs.append({"proc": proc, "slots": c, "slow": slow, "start": time.time(), "end": None})
                 i += 1
 
@@ -170,9 +185,17 @@ class Fleet:
 
 
 def run_case(
-    mode: str, workers: int, n_studies: int, median: float, *, run_s: float, sigma: float = 0.5,
-    slow_fraction: float = 0.0, kill_fraction: float = 0.0, deadline_s: float | None = None,
-) -> dict[str, Any]:  # fmt: skip
+    mode: str,
+    workers: int,
+    n_studies: int,
+    median: float,
+    *,
+    run_s: float,
+    sigma: float = 0.5,
+    slow_fraction: float = 0.0,
+    kill_fraction: float = 0.0,
+    deadline_s: float | None = None,
+) -> dict[str, Any]:
     """One run: fresh database and broker, the fleet, one scheduler per study; the figures."""
     broker = redis_url()
     flush_redis(broker)
@@ -181,10 +204,14 @@ def run_case(
     budget = max(30, int(workers * run_s / mean_s / n_studies))
     deadline = deadline_s or max(60.0, 20 * median * 3)
     env = python_env(
-        HUSHTUNE_LEASE_TTL_S="10", HUSHTUNE_POLL_INTERVAL_S="0.2", HUSHTUNE_BATCH_DEADLINE_S=str(deadline),
-        HUSHTUNE_VISIBILITY_TIMEOUT_S=str(max(4 * deadline, 300.0)), HUSHTUNE_FLEET_PROCESSES=str(workers),
-        HUSHTUNE_EXECUTOR="celery", HUSHTUNE_BROKER_URL=broker,
-    )  # fmt: skip
+        HUSHTUNE_LEASE_TTL_S="10",
+        HUSHTUNE_POLL_INTERVAL_S="0.2",
+        HUSHTUNE_BATCH_DEADLINE_S=str(deadline),
+        HUSHTUNE_VISIBILITY_TIMEOUT_S=str(max(4 * deadline, 300.0)),
+        HUSHTUNE_FLEET_PROCESSES=str(workers),
+        HUSHTUNE_EXECUTOR="celery",
+        HUSHTUNE_BROKER_URL=broker,
+    )
     with tempfile.TemporaryDirectory() as tmp, fresh_postgres_url("hushtune_fleet") as url:
         log_dir = Path(tmp)
         store = migrated_store(url)
@@ -197,9 +224,19 @@ def run_case(
             for i, sid in enumerate(ids):
                 scheds.append(
                     hushtune(
-                        "scheduler", "--db", url, "--study", str(sid), "--until-idle", "--name", f"sched{i}",
-                        "--log-level", "WARNING", env=env, log=log_dir / f"sched{i}.log",
-                    )  # fmt: skip
+                        "scheduler",
+                        "--db",
+                        url,
+                        "--study",
+                        str(sid),
+                        "--until-idle",
+                        "--name",
+                        f"sched{i}",
+                        "--log-level",
+                        "WARNING",
+                        env=env,
+                        log=log_dir / f"sched{i}.log",
+                    )
                 )
             # CPU from the moment the studies run (imports and pool start-up excluded).
             cpu0: dict[int, float] = {}
@@ -235,10 +272,20 @@ def run_case(
         return collect(store, ids, budget, fleet, cpu0, cpu1, mode, workers, killed, sched_logs)
 
 
-def collect(store: Any, ids: list[int], budget: int, fleet: Fleet, cpu0: dict[int, float],
-            cpu1: dict[int, float], mode: str, workers: int, killed: int, logs: str) -> dict[str, Any]:  # fmt: skip
+def collect(
+    store: Any,
+    ids: list[int],
+    budget: int,
+    fleet: Fleet,
+    cpu0: dict[int, float],
+    cpu1: dict[int, float],
+    mode: str,
+    workers: int,
+    killed: int,
+    logs: str,
+) -> dict[str, Any]:
     lost = dup = 0
-    busy = 0.0
+    intervals: list[tuple[float, float]] = []
     done = 0
     best: dict[str, float | None] = {}
     t0, t1 = math.inf, 0.0
@@ -254,26 +301,42 @@ def collect(store: Any, ids: list[int], budget: int, fleet: Fleet, cpu0: dict[in
             dup += max(st.n_done - len(numbers), 0) + (len(final) - len(numbers))
             told = [t.told_seq for t in rows if t.told_seq is not None]
             dup += len(told) - len(set(told))
-            busy += sum(t.eval_wall_time_s or 0.0 for t in final if t.status == "complete")
+            intervals += [
+                (t.completed_at.timestamp() - (t.eval_wall_time_s or 0.0), t.completed_at.timestamp())
+                for t in final
+                if t.status == "complete" and t.completed_at is not None
+            ]
             done += len(final)
             best[f"{sid}:{st.algorithm}"] = st.best_cost
             if st.started_at is not None:
-                t0 = min(t0, st.started_at.timestamp())
+                t0 = st.started_at.timestamp() if t0 == math.inf else max(t0, st.started_at.timestamp())
             if st.finished_at is not None:
                 t1 = max(t1, st.finished_at.timestamp())
     window = max(t1 - t0, 1e-9)
+    busy = sum(max(min(b, t1) - max(a, t0), 0.0) for a, b in intervals)
+    done_in = sum(1 for _, b in intervals if t0 <= b <= t1)
     cpu = sum(cpu1.get(pid, 0.0) - c for pid, c in cpu0.items())
     out = {
-        "mode": mode, "workers": workers, "studies": len(ids), "budget_per_study": budget,
-        "statuses": statuses, "window_s": round(window, 2), "done": done,
+        "mode": mode,
+        "workers": workers,
+        "studies": len(ids),
+        "budget_per_study": budget,
+        "statuses": statuses,
+        "window_s": round(window, 2),
+        "done": done,
         "efficiency": round(busy / fleet.available(t0, t1), 4) if t1 > t0 else None,
-        "evals_per_s": round(done / window, 2),
+        "evals_per_s": round(done_in / window, 2),
         "scheduler_cpu_ms_per_trial": round(1000 * cpu / max(done, 1), 3),
-        "lost_trials": lost, "duplicate_counted_trials": dup, "killed_slots": killed, "best_cost": best,
-    }  # fmt: skip
+        "lost_trials": lost,
+        "duplicate_counted_trials": dup,
+        "killed_slots": killed,
+        "best_cost": best,
+    }
     if any(x != "completed" for x in statuses):
         out["scheduler_log_tail"] = logs[-2000:]
-    print(json.dumps({k: v for k, v in out.items() if k not in ("best_cost", "scheduler_log_tail")}), flush=True)
+    print(
+        json.dumps({k: v for k, v in out.items() if k not in ("best_cost", "scheduler_log_tail")}), flush=True
+    )
     return out
 
 
@@ -298,10 +361,13 @@ def main() -> None:
     print(f"load average at start: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}", flush=True)
     runs: list[dict[str, Any]] = []
     result: dict[str, Any] = {
-        "efficiency": {m: {} for m in modes}, "evals_per_s": {m: {} for m in modes},
-        "scheduler_cpu_ms_per_trial": {}, "best_cost": {m: {} for m in modes},
-        "settings": vars(args), "load_average_start": load,
-    }  # fmt: skip
+        "efficiency": {m: {} for m in modes},
+        "evals_per_s": {m: {} for m in modes},
+        "scheduler_cpu_ms_per_trial": {},
+        "best_cost": {m: {} for m in modes},
+        "settings": vars(args),
+        "load_average_start": load,
+    }
     for w in sizes:
         for mode in modes:
             r = run_case(mode, w, args.studies, args.median, run_s=args.run_seconds)
@@ -317,26 +383,58 @@ def main() -> None:
         runs.append(r)
         result["single_study_efficiency"] = {str(top): r["efficiency"]}
     if not args.skip_bookkeeping:
-        r = run_case("asynchronous", args.bookkeeping_workers, args.studies, args.bookkeeping_median,
-                     run_s=args.run_seconds)  # fmt: skip
+        r = run_case(
+            "asynchronous",
+            args.bookkeeping_workers,
+            args.studies,
+            args.bookkeeping_median,
+            run_s=args.run_seconds,
+        )
         runs.append(r)
-        result["bookkeeping"] = {k: r[k] for k in ("workers", "evals_per_s", "scheduler_cpu_ms_per_trial",
-                                                   "efficiency", "done")}  # fmt: skip
+        result["bookkeeping"] = {
+            k: r[k] for k in ("workers", "evals_per_s", "scheduler_cpu_ms_per_trial", "efficiency", "done")
+        }
         result["bookkeeping"]["median_s"] = args.bookkeeping_median
     if not args.skip_chaos:
-        r = run_case("asynchronous", top, args.studies, 0.5, run_s=args.run_seconds,
-                     slow_fraction=args.slow_fraction, kill_fraction=args.kill_fraction, deadline_s=15.0)  # fmt: skip
+        r = run_case(
+            "asynchronous",
+            top,
+            args.studies,
+            0.5,
+            run_s=args.run_seconds,
+            slow_fraction=args.slow_fraction,
+            kill_fraction=args.kill_fraction,
+            deadline_s=15.0,
+        )
         runs.append(r)
-        result["chaos"] = {k: r[k] for k in ("workers", "killed_slots", "lost_trials", "duplicate_counted_trials",
-                                             "statuses", "budget_per_study", "efficiency")}  # fmt: skip
+        result["chaos"] = {
+            k: r[k]
+            for k in (
+                "workers",
+                "killed_slots",
+                "lost_trials",
+                "duplicate_counted_trials",
+                "statuses",
+                "budget_per_study",
+                "efficiency",
+            )
+        }
     result["lost_trials"] = sum(r["lost_trials"] for r in runs)
     result["duplicate_counted_trials"] = sum(r["duplicate_counted_trials"] for r in runs)
     result["runs"] = runs
     load = os.getloadavg()
     result["load_average_end"] = load
     print(f"load average at end: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
-    summary = {k: result[k] for k in ("efficiency", "evals_per_s", "scheduler_cpu_ms_per_trial", "lost_trials",
-                                      "duplicate_counted_trials")}  # fmt: skip
+    summary = {
+        k: result[k]
+        for k in (
+            "efficiency",
+            "evals_per_s",
+            "scheduler_cpu_ms_per_trial",
+            "lost_trials",
+            "duplicate_counted_trials",
+        )
+    }
     for k in ("single_study_efficiency", "bookkeeping", "chaos"):
         if k in result:
             summary[k] = result[k]

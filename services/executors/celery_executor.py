@@ -121,22 +121,29 @@ class CeleryExecutor(Executor):
         product: str = EVALUATION,
     ) -> dict[str, str]:
         assigned: dict[str, str] = {}
-        for chunk in self.chunks(items, chunk_size, product):
-            task_id = uuid.uuid4().hex
-            keys = [key for key, _, _ in chunk]
-            try:
-                result = self.app.send_task(
-                    self._task_name,
-                    args=[scenario, [g for _, g, _ in chunk], [s for _, _, s in chunk], product],
-                    task_id=task_id,
-                    queue=self._queue,
-                    retry=True,
-                )
-            except Exception as exc:  # broker down: the deadline will re-dispatch
-                log.warning("could not publish task %s: %s", task_id, exc)
-                result = self.app.AsyncResult(task_id)
-            self._pending[task_id] = (result, keys)
-            assigned.update(dict.fromkeys(keys, task_id))
+        chunks = self.chunks(items, chunk_size, product)
+        with contextlib.ExitStack() as stack:
+            producer = None
+            if len(chunks) > 1:  # one producer (connection and channel) for the whole batch
+                with contextlib.suppress(Exception):  # broker down: each send_task retries alone
+                    producer = stack.enter_context(self.app.producer_or_acquire())
+            for chunk in chunks:
+                task_id = uuid.uuid4().hex
+                keys = [key for key, _, _ in chunk]
+                try:
+                    result = self.app.send_task(
+                        self._task_name,
+                        args=[scenario, [g for _, g, _ in chunk], [s for _, _, s in chunk], product],
+                        task_id=task_id,
+                        queue=self._queue,
+                        retry=True,
+                        producer=producer,
+                    )
+                except Exception as exc:  # broker down: the deadline will re-dispatch
+                    log.warning("could not publish task %s: %s", task_id, exc)
+                    result = self.app.AsyncResult(task_id)
+                self._pending[task_id] = (result, keys)
+                assigned.update(dict.fromkeys(keys, task_id))
         return assigned
 
     CAPACITY_EVERY_S = 10.0

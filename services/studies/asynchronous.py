@@ -50,9 +50,10 @@ from services.studies.sharing import BASELINE_PREFIX, baseline_key, key_id, tria
 if TYPE_CHECKING:
     from services.studies.scheduler import Driven, Scheduler, _Ctx
 
-TARGET_TASK_S = 2.0
-"""The task length the chunk size aims at [s] (issue 14: 2-5 s)."""
-SHARE_EVERY_S = 5.0
+TARGET_TASK_S = 4.0
+"""The task length the chunk size aims at [s] (issue 14: 2-5 s); each task costs the scheduler a
+publish and a result, so longer tasks leave it more CPU for a big fleet."""
+SHARE_EVERY_S = 1.0
 """How often a study recounts the studies it shares the fleet with [s]."""
 QUEUE_MARGIN = 0.25
 """Tasks queued beyond the fleet's slots (fraction, at least 2): a worker that finishes finds work
@@ -340,10 +341,7 @@ class AsyncRun:
         if not slots:
             return
         sched, ctx = self.sched, self.ctx
-        size = self.chunk()
-        assigned = sched.shared.submit_exact(
-            ctx.scenario, [[sl.item for sl in slots[i : i + size]] for i in range(0, len(slots), size)]
-        )
+        assigned = sched.shared.submit_exact(ctx.scenario, [sl.item for sl in slots], self.chunk())
         self.gen.sent(assigned, time.monotonic())
         if sched.shared.adopts:
             self._unrecorded.update(assigned)

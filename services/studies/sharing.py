@@ -94,16 +94,18 @@ class SharedExecutor:
         self._own.update(assigned.values())
         return assigned
 
-    def submit_exact(self, scenario: dict[str, Any], chunks: Sequence[Sequence[Item]]) -> dict[str, str]:
-        """Submit study items in exactly these chunks, one task each (no tapering; asynchronous studies)."""
-        assigned: dict[str, str] = {}
+    def submit_exact(self, scenario: dict[str, Any], items: Sequence[Item], size: int) -> dict[str, str]:
+        """Submit study items in chunks of exactly ``size`` (the last may be shorter), one task each.
+
+        No tapering (asynchronous studies size their tasks themselves); one executor call, so a
+        Celery executor publishes the whole batch over one producer.
+        """
+        if not items:
+            return {}
         taper = self.executor.taper
         self.executor.taper = False
         try:
-            for chunk in chunks:
-                if chunk:
-                    sent = self.executor.submit(scenario, list(chunk), len(chunk), product=EVALUATION)
-                    assigned.update(sent)
+            assigned = self.executor.submit(scenario, list(items), max(int(size), 1), product=EVALUATION)
         finally:
             self.executor.taper = taper
         self._own.update(assigned.values())

@@ -66,9 +66,5 @@ def test_generational_spec_is_stored_as_before_and_emulation_needs_the_flag() ->
 def test_in_flight_follows_the_fleet_and_the_task_length() -> None:
     assert in_flight_target(256, 1) == 256 + 64
     assert in_flight_target(1, 1) == 3
-    assert (
-        chunk_for(None, 8) == 1
-        and chunk_for(2.0, 8) == 1
-        and chunk_for(0.2, 8) == 8
-        and chunk_for(0.5, 8) == 4
-    )
+    assert chunk_for(None, 8) == 1 and chunk_for(4.0, 8) == 1 and chunk_for(2.0, 8) == 2
+    assert chunk_for(0.2, 8) == 8 and chunk_for(1.0, 8) == 4

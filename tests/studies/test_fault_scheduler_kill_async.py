@@ -47,9 +47,17 @@ def test_killed_scheduler_resumes_async_studies_from_the_recorded_order(tmp_path
         if not open_ids:
             break
         proc = hushtune(
-            "scheduler", "--db", url, "--until-idle", "--workers", "1", "--chunk-size", "1",
-            env=env, log=tmp_path / "scheduler.log",
-        )  # fmt: skip
+            "scheduler",
+            "--db",
+            url,
+            "--until-idle",
+            "--workers",
+            "1",
+            "--chunk-size",
+            "1",
+            env=env,
+            log=tmp_path / "scheduler.log",
+        )
         target = None
         while proc.poll() is None and time.monotonic() < deadline:
             with store.transaction() as s:
