@@ -161,10 +161,9 @@ def _pure_sim_rate(processes: int, seconds: float = 5.0) -> float:
 
 def _warm(executor: Executor, store: Store, n_workers: int) -> None:
     """Load the simulator (numba cache, rotor table) in every worker before measuring."""
+    n = max(4 * CHUNK * n_workers, BATCH)  # at least one population: the spec refuses a smaller budget
     with store.transaction(write=True) as s:
-        sid = create_study(
-            s, {**_spec("warm-up", 4 * CHUNK * n_workers), "batch_size": 4 * CHUNK * n_workers}
-        ).id
+        sid = create_study(s, {**_spec("warm-up", n), "batch_size": 4 * CHUNK * n_workers}).id
     Scheduler(store, executor, chunk_size=CHUNK).drive(sid)
 
 
