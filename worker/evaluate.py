@@ -16,6 +16,10 @@ comma-separated seeds, a candidate with one of those seeds raises
 ``InjectedFault`` instead of being simulated, so the retry-then-fail path can be
 exercised with the real simulator for every other candidate. Unset, it has no
 effect.
+
+Fleet emulation (benchmarks and tests only): a scenario with an ``emulation`` part (a study
+created with ``"benchmark": true``) is not simulated: ``worker.emulate`` sleeps a drawn time
+and returns a synthetic cost (evaluation product only).
 """
 
 from __future__ import annotations
@@ -28,6 +32,8 @@ from typing import Any
 from hushtune.names import Product
 
 FAULT_ENV = "HUSHTUNE_FAULT_FAIL_SEEDS"
+EMULATION_KEY = "emulation"
+"""The scenario part of a fleet-emulation study (``worker.emulate``): evaluations sleep instead."""
 
 EVALUATION = Product.EVALUATION
 FLIGHT = Product.FLIGHT
@@ -104,6 +110,10 @@ def evaluate_payload(
     if len(gains) != len(seeds):
         raise ValueError(f"gains and seeds must have the same length, got {len(gains)} and {len(seeds)}")
     _raise_injected(seeds)
+    if scenario.get(EMULATION_KEY) is not None:  # a benchmark study: sleep, do not simulate
+        from worker.emulate import emulate_payload
+
+        return emulate_payload(scenario[EMULATION_KEY], gains, seeds)
     if is_scenario_set(scenario):
         from sim.scenario_set import evaluate_set
 

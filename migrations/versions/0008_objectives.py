@@ -7,7 +7,7 @@ trial numbers, the fixed reference point and the hypervolume after each told gen
 ``services.studies.pareto``). Existing rows keep null.
 
 Revision ID: 0008_objectives
-Revises: 0006_trial_sort_indexes
+Revises: 0007_told_order
 Create Date: 2026-12-21
 """
 
@@ -19,7 +19,7 @@ import sqlalchemy as sa
 from alembic import op
 
 revision: str = "0008_objectives"
-down_revision: str | None = "0006_trial_sort_indexes"
+down_revision: str | None = "0007_told_order"
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 

@@ -297,6 +297,10 @@ class Trial(_EvaluationColumns, Base):
     # The objective vector of a multi-objective study (spec order, natural units); NULL when the
     # study has none, the trial failed or its flight was infeasible (services.studies.objectives).
     objectives: Mapped[list[float] | None] = mapped_column(JSON)
+    # Asynchronous studies (migration 0007): 1-based position in the optimizer's tell sequence, and
+    # the number of results told when the trial was asked. NULL in generational studies.
+    told_seq: Mapped[int | None] = mapped_column(Integer)
+    asked_after: Mapped[int | None] = mapped_column(Integer)
 
     __table_args__ = (
         UniqueConstraint("study_id", "number", name="uq_trials_study_id_number"),

@@ -101,6 +101,23 @@ class SharedExecutor:
         self._own.update(assigned.values())
         return assigned
 
+    def submit_exact(self, scenario: dict[str, Any], items: Sequence[Item], size: int) -> dict[str, str]:
+        """Submit study items in chunks of exactly ``size`` (the last may be shorter), one task each.
+
+        No tapering (asynchronous studies size their tasks themselves); one executor call, so a
+        Celery executor publishes the whole batch over one producer.
+        """
+        if not items:
+            return {}
+        taper = self.executor.taper
+        self.executor.taper = False
+        try:
+            assigned = self.executor.submit(scenario, list(items), max(int(size), 1), product=EVALUATION)
+        finally:
+            self.executor.taper = taper
+        self._own.update(assigned.values())
+        return assigned
+
     def adopt(self, tasks: dict[str, list[str]]) -> set[str]:
         """Adopt earlier study tasks; the found ones become the studies' own."""
         found = self.executor.adopt(tasks) if tasks else set()
