@@ -887,6 +887,15 @@ def check_settings(spec: StudySpec) -> None:
             "turbulence.seeding",
             "a scenario set lists its own seeds; use scenarios.common_random_numbers instead",
         )
+    if spec.mode == "asynchronous":
+        # Asynchronous tells exist for the single-objective methods and one scenario per trial
+        # (services.studies.asynchronous); the rest is refused, not run in a mode it lacks.
+        if spec.algorithm in MULTI_OBJECTIVE_ALGORITHMS:
+            raise FieldError(
+                "mode", f"asynchronous mode is not available for {spec.algorithm!r} (multi-objective)"
+            )
+        if spec.scenarios is not None:
+            raise FieldError("mode", "asynchronous mode does not fly scenario sets yet; use generational")
     if spec.scenarios is not None and spec.objectives is not None:
         # An objective's aggregate over a set ("single" only, so far) is not defined yet: refuse
         # rather than tell the optimizer one scenario's values under a set's name.

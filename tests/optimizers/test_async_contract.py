@@ -11,9 +11,14 @@ import json
 import numpy as np
 import pytest
 
-from services.optimizers import ALGORITHMS, make_optimizer, restore
+from hushtune.names import MULTI_OBJECTIVE_ALGORITHMS
+from services.optimizers import ALGORITHMS as _ALL
+from services.optimizers import make_optimizer, restore
 from tests.optimizers.helpers import DIM, LOWER, UPPER, bounds, objective
 from tests.optimizers.helpers import spec as gen_spec
+
+# Asynchronous tells exist for the single-objective methods (the spec refuses the others).
+ALGORITHMS = tuple(a for a in _ALL if a not in MULTI_OBJECTIVE_ALGORITHMS)
 
 IN_FLIGHT = 12
 """More than a population of 6 (the fleet is larger than the swarm), fewer than 30."""

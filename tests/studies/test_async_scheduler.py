@@ -10,8 +10,9 @@ from __future__ import annotations
 import pytest
 
 from hushtune.errors import FieldError
+from hushtune.names import MULTI_OBJECTIVE_ALGORITHMS
 from services.executors.local import LocalExecutor
-from services.optimizers import ALGORITHMS
+from services.optimizers import ALGORITHMS as _ALL
 from services.store.db import Store
 from services.store.models import Study
 from services.studies.asynchronous import chunk_for, in_flight_target
@@ -20,6 +21,9 @@ from services.studies.service import create_study
 from services.studies.spec import parse_spec
 from services.studies.testing import short_spec
 from tests.studies.async_helpers import async_spec, check_replay, recorded
+
+# Asynchronous tells exist for the single-objective methods (the spec refuses the others).
+ALGORITHMS = tuple(a for a in _ALL if a not in MULTI_OBJECTIVE_ALGORITHMS)
 
 N = 30
 

@@ -18,12 +18,16 @@ import time
 import pytest
 from sqlalchemy import select
 
-from services.optimizers import ALGORITHMS
+from hushtune.names import MULTI_OBJECTIVE_ALGORITHMS
+from services.optimizers import ALGORITHMS as _ALL
 from services.store.models import Study
 from services.store.testing import migrated_store
 from services.studies.service import create_study
 from services.studies.testing import hushtune, kill9, python_env, stop
 from tests.studies.async_helpers import async_spec, check_replay, recorded
+
+# Asynchronous tells exist for the single-objective methods (the spec refuses the others).
+ALGORITHMS = tuple(a for a in _ALL if a not in MULTI_OBJECTIVE_ALGORITHMS)
 
 N = 24
 

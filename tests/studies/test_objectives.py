@@ -39,6 +39,7 @@ def _mo_spec(name: str, algo: str = "nsga2", n: int = 24, **extra: object) -> di
         ({"objectives": [{"name": "noise", "direction": "down"}, "power"]}, "objectives.0.direction", ""),
         ({"objectives": [{"name": "noise", "aggregate": "cvar"}, "power"]}, "objectives.0.aggregate", ""),
         ({"scenarios": {"generate": {"seeds": 2}}}, "objectives", "over a scenario set are not supported"),
+        ({"mode": "asynchronous"}, "mode", "not available for 'nsga2'"),
     ],
 )
 def test_bad_objectives_name_the_field(change: dict, field: str, reason: str) -> None:
