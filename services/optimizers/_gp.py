@@ -158,3 +158,28 @@ class CandidatePosterior:
         self.mean = self.mean + cov * (value - self.mean[j]) / denom
         self.var = np.maximum(self.var - w * w, 1e-12)
         self._rows.append(w)
+
+
+def constant_liar_batch(X: np.ndarray, ys: np.ndarray, pending: np.ndarray, params: GPParams,
+                        C: np.ndarray, n: int) -> np.ndarray:
+    """``n`` of the candidates ``C`` picked greedily by log-EI under the constant liar.
+
+    Pending points (asked, not told) enter the model observed at the lie, the best standardized
+    value; each pick is then conditioned on the lie too, so a batch spreads out instead of
+    repeating the acquisition's maximum (Ginsbourger et al. 2010).
+    """
+    lie = float(ys.min())
+    Xtrain = np.concatenate([X, pending]) if len(pending) else X
+    ytrain = np.concatenate([ys, np.full(len(pending), lie)]) if len(pending) else ys
+    post = CandidatePosterior(Xtrain, ytrain, params, C)
+    best = float(ys.min())
+    chosen = np.empty((n, X.shape[1]))
+    taken = np.zeros(len(C), dtype=bool)
+    for i in range(n):
+        acq = log_ei(post.mean, np.sqrt(post.var), best)
+        acq[taken] = -math.inf
+        j = int(np.argmax(acq))
+        chosen[i] = C[j]
+        taken[j] = True
+        post.condition(j, lie)
+    return chosen

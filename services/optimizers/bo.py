@@ -37,7 +37,7 @@ import numpy as np
 
 from services.optimizers._base import MAX_POPULATION, Optimizer, _check_number, robust_standardize
 from services.optimizers._codec import decode_array, decode_float, encode_array, encode_float
-from services.optimizers._gp import CandidatePosterior, fit_gp, log_ei
+from services.optimizers._gp import constant_liar_batch, fit_gp
 
 # Caps of the size settings: one ask scores n_candidates points against a GP of max_train points
 # (memory n_candidates x max_train floats; the fit is cubic in max_train).
@@ -181,7 +181,6 @@ class BayesianOptimization(Optimizer):
         ys = robust_standardize(yr)
         # Start from the previous fit: a function of the history too, and 3-5x fewer iterations.
         params, self.theta = fit_gp(Xr, ys, int(self.settings["fit_iterations"]), self.theta)
-        lie = float(ys.min())
         pending = [p[0] for _, p in sorted(self._pending.items())]
         pend = np.concatenate([np.array(pending).reshape(-1, self.dim), also_pending])
         # Trust region: side length * lengthscale weights with geometric mean 1 (TuRBO).
@@ -195,18 +194,4 @@ class BayesianOptimization(Optimizer):
         empty = ~mask.any(1)
         mask[empty, self.rng.integers(0, self.dim, int(empty.sum()))] = True
         C = np.where(mask, pert, center[None, :])
-        # Pending points enter the model as observed at the lie.
-        Xtrain = np.concatenate([Xr, pend]) if len(pend) else Xr
-        ytrain = np.concatenate([ys, np.full(len(pend), lie)]) if len(pend) else ys
-        post = CandidatePosterior(Xtrain, ytrain, params, C)
-        best = float(ys.min())
-        chosen = np.empty((n, self.dim))
-        taken = np.zeros(nc, dtype=bool)
-        for i in range(n):
-            acq = log_ei(post.mean, np.sqrt(post.var), best)
-            acq[taken] = -np.inf
-            j = int(np.argmax(acq))
-            chosen[i] = C[j]
-            taken[j] = True
-            post.condition(j, lie)
-        return chosen
+        return constant_liar_batch(Xr, ys, pend, params, C, n)

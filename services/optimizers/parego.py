@@ -14,14 +14,13 @@ warm start first. A tell of costs float[m] is one objective (then s = f').
 
 from __future__ import annotations
 
-import math
 from typing import Any, ClassVar
 
 import numpy as np
 
 from services.optimizers._base import MAX_POPULATION, Optimizer, _check_number, robust_standardize
 from services.optimizers._codec import decode_array, encode_array
-from services.optimizers._gp import CandidatePosterior, fit_gp, log_ei
+from services.optimizers._gp import constant_liar_batch, fit_gp
 from services.optimizers._pareto import finite_objectives
 from services.optimizers.bo import MAX_CANDIDATES, MAX_FIT_ITERATIONS, MAX_TRAIN, latin_hypercube
 
@@ -111,7 +110,6 @@ class ParEGO(Optimizer):
             X, y = X[keep], y[keep]
         ys = robust_standardize(y)
         params, self.theta = fit_gp(X, ys, int(self.settings["fit_iterations"]), self.theta)
-        lie = float(ys.min())
         pending = [p[0] for _, p in sorted(self._pending.items())]
         pend = np.concatenate([np.array(pending).reshape(-1, self.dim), also_pending])
         nc = int(self.settings["n_candidates"])
@@ -121,17 +119,4 @@ class ParEGO(Optimizer):
         local = np.clip(centers + float(self.settings["perturbation"])
                         * self.rng.standard_normal((n_local, self.dim)), 0.0, 1.0)
         C = np.concatenate([local, self.rng.random((nc - n_local, self.dim))])
-        Xtrain = np.concatenate([X, pend]) if len(pend) else X
-        ytrain = np.concatenate([ys, np.full(len(pend), lie)]) if len(pend) else ys
-        post = CandidatePosterior(Xtrain, ytrain, params, C)
-        best = float(ys.min())
-        chosen = np.empty((n, self.dim))
-        taken = np.zeros(nc, dtype=bool)
-        for i in range(n):
-            acq = log_ei(post.mean, np.sqrt(post.var), best)
-            acq[taken] = -math.inf
-            j = int(np.argmax(acq))
-            chosen[i] = C[j]
-            taken[j] = True
-            post.condition(j, lie)
-        return chosen
+        return constant_liar_batch(X, ys, pend, params, C, n)
