@@ -21,6 +21,7 @@ import pytest
 
 from api.app import create_app
 from api.settings import ApiSettings
+from hushtune.names import ALGORITHMS
 from sim.gains import named_gains
 from tests.api.conftest import MINIMAL_SPEC, Keys
 from tests.api.flow import running_scheduler, wait_for
@@ -113,7 +114,8 @@ def test_compare_edf_campaigns_form_and_notes_in_chromium(  # type: ignore[no-un
 
         # --- New study: without a key the form says what it needs and sends nothing.
         page.goto(f"{base}/dashboard#/new")
-        page.wait_for_function("document.querySelectorAll('#nw-algorithm option').length === 8")
+        options = f"document.querySelectorAll('#nw-algorithm option').length === {len(ALGORITHMS)}"
+        page.wait_for_function(options)
         assert "needs an API key with the write scope" in page.text_content("#nw-key")
         page.click("#nw-submit")
         page.wait_for_function("document.querySelector('#nw-msg').textContent.includes('nothing was sent')")

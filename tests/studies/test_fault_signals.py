@@ -185,8 +185,10 @@ def test_serve_sigterm_releases_the_lease_and_hands_flights_back(
         sid = create_study(s, _serve_spec("served")).id
     cid = add_controller(store)
     with store.transaction(write=True) as s:
-        mission = [WaypointSpec(**w) for w in (HOP[0], {"x": 30.0, "y": 0.0, "z": 5.0})]
-        eid = job_queries.create_evaluation(s, cid, mission=mission, seeds=list(range(1, 9))).id
+        # Enough flying (16 seeds, the most an evaluation takes) that some flights are still in
+        # the air when the scheduler takes the study's lease, on a fast machine too.
+        mission = [WaypointSpec(**w) for w in (HOP[0], {"x": 60.0, "y": 0.0, "z": 5.0})]
+        eid = job_queries.create_evaluation(s, cid, mission=mission, seeds=list(range(1, 17))).id
     log = tmp_path / "serve.log"
     proc = hushtune("serve", "--db", url, "--port", str(_free_port()), "--workers", "2", env=_env(), log=log)
 
@@ -282,15 +284,16 @@ def test_scheduler_sigterm_releases_the_lease_and_a_successor_adopts_at_once(
 def test_worker_sigterm_hands_its_batch_back_to_another_worker(
     pg_url: str, redis_url: str, tmp_path: Path, local_pool: LocalExecutor
 ) -> None:
-    # One chunk of the whole generation (seconds of work on one worker process), so the batch
-    # is surely unfinished when the grace's drain time (2 s of 4) is over and it is handed back.
-    n = 48
+    # One chunk of the whole generation (several seconds of work on one worker process), so the
+    # batch is surely unfinished when the grace's drain time (3 s of 6) is over and it is handed
+    # back; the other 3 s leave Celery's own stop (1-3 s) room on a busy machine.
+    n = 128
     store = Store(pg_url)
     with store.transaction(write=True) as s:
         sid = create_study(s, _dist_spec("worker-sigterm", n, n)).id
         ref = create_study(s, _dist_spec("worker-sigterm-reference", n, n)).id
     assert Scheduler(store, local_pool).drive(ref) == "completed"
-    grace = 4.0
+    grace = 6.0
     log0 = tmp_path / "w0.log"
     w0 = hushtune("worker", "--broker", redis_url, "--concurrency", "1", "--hostname", "w0@%h",
                   "--grace", str(grace), env=_env(), log=log0)  # fmt: skip
