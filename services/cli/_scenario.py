@@ -151,6 +151,7 @@ _FLAGS = (
     ("budget.max_active_seconds", "--max-seconds"),
     ("budget.target_cost", "--target-cost"),
     ("batch_size", "--batch-size"),
+    ("objectives", "--objectives"),
     ("warm_start", "--warm-start"),
     ("search_box", "--box"),
     ("mission", "--mission"),

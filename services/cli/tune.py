@@ -57,7 +57,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--name", type=_args.text(200), help="study name (default: derived from the options)")
     p.add_argument(
-        "--algorithm", default="gwo", help="random, ga, pso, gwo, bo, cmaes, sac, td3 (default gwo)"
+        "--algorithm",
+        default="gwo",
+        help="random, ga, pso, gwo, bo, cmaes, sac, td3, or with --objectives nsga2, smsemoa, parego "
+        "(default gwo)",
+    )
+    p.add_argument(
+        "--objectives",
+        metavar="NAME,NAME[,...]",
+        type=_args.text(500),
+        help="2 to 4 quantities to minimize as a Pareto front instead of Eq. 17's sum, e.g. "
+        "mission_time_s,energy_j,mean_swl_db (prefix max: to maximize); needs a multi-objective algorithm",
     )
     p.add_argument(
         "--settings",
@@ -121,7 +131,18 @@ def build_spec(args: argparse.Namespace) -> Any:
         }
         if args.batch_size is not None:
             data["batch_size"] = args.batch_size
+        if args.objectives is not None:
+            data["objectives"] = _objectives(args.objectives)
     return parse_spec(data)  # a FieldError prints as one line naming the field (exit 2)
+
+
+def _objectives(text: str) -> list[dict[str, str]]:
+    """``--objectives a,max:b`` as the spec's ``[{"name": "a"}, {"name": "b", "direction": "maximize"}]``."""
+    out = []
+    for part in (p.strip() for p in text.split(",")):
+        direction = "maximize" if part.startswith("max:") else "minimize"
+        out.append({"name": part.removeprefix("max:").removeprefix("min:"), "direction": direction})
+    return out
 
 
 def check_offline(spec: Any) -> None:

@@ -6,6 +6,7 @@ Real simulator (short missions), real SQLite store, the local process pool.
 from __future__ import annotations
 
 import itertools
+import json
 
 import moocore
 import numpy as np
@@ -126,3 +127,21 @@ def test_stopped_and_resumed_study_equals_an_uninterrupted_one(
     a, b = trials(sqlite_store, ref), trials(sqlite_store, sid)
     assert [(t.number, t.gains, t.objectives) for t in a] == [(t.number, t.gains, t.objectives) for t in b]
     assert study(sqlite_store, ref).pareto == study(sqlite_store, sid).pareto
+
+
+def test_tune_takes_objectives_on_the_command_line(
+    sqlite_url: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from services.cli import main
+
+    base = ["tune", "--algorithm", "nsga2", "--settings", '{"population": 6}', "--batch-size", "6",
+            "--max-evals", "12", "--mission", "unseen_test", "--db", sqlite_url,
+            "--workers", "1"]  # fmt: skip
+    assert main([*base, "--objectives", "mission_time_s,max:waypoints_reached", "--json"]) == 2
+    assert "--objectives: 1.name: unknown objective 'waypoints_reached'" in capsys.readouterr().err
+    assert main([*base, "--objectives", "mission_time_s,energy_j", "--json"]) == 0
+    sid = json.loads(capsys.readouterr().out)["study_id"]
+    assert main(["studies", "pareto", str(sid), "--db", sqlite_url, "--json"]) == 0
+    front = json.loads(capsys.readouterr().out)
+    assert [o["name"] for o in front["objectives"]] == ["mission_time_s", "energy_j"]
+    assert [o["direction"] for o in front["objectives"]] == ["minimize", "minimize"]
