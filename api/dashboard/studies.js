@@ -2,7 +2,7 @@
 // table, parallel coordinates and importances, live events). The study page's own charts are drawn
 // by chart.js (no wait for plotly.js); only the parallel coordinates load plotly, when scrolled to.
 import {
-  $, API, COUNT_TERM, api, costAxis, download, duration, fmt, fmtCount,
+  $, emptyPlot, API, COUNT_TERM, api, costAxis, download, duration, fmt, fmtCount,
   registerView, replaceRoute, row, setRoute, showAuth, showError, state, text, xTitleOf,
 } from "./core.js";
 import { studyNote } from "./notes.js";
@@ -208,8 +208,7 @@ async function drawBest(bestAnswer) {
     const el = $("#plot-decomposition");
     // 404: no such trial yet; 409: the study has no complete trial yet (a new or all-failed study).
     const none = err.status === 404 || err.status === 409;
-    el.replaceChildren(text("p", none ? "No complete trial yet: the cost decomposition of the best appears here with the first one." : "The cost decomposition could not be loaded.", "muted plot-empty"));
-    el.classList.add("empty"); el.data = []; el._barSpec = null;
+    emptyPlot(el, none ? "No complete trial yet: the cost decomposition of the best appears here with the first one." : "The cost decomposition could not be loaded.");
     body.replaceChildren();
     const td = text("td", none ? "no complete trial yet: the best and its gains appear with the first one" : err.message, "muted");
     td.colSpan = 4;

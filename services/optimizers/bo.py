@@ -31,6 +31,7 @@ pure function of the seed and the sequence of asks and tells.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import numpy as np
@@ -51,6 +52,19 @@ def latin_hypercube(n: int, d: int, rng: np.random.Generator) -> np.ndarray:
     """``n`` points float[n, d] of a random Latin hypercube in the unit box."""
     perm = np.argsort(rng.random((d, n)), axis=1).T
     return (perm + rng.random((n, d))) / n
+
+
+def queued_then_suggested(
+    queue: np.ndarray, n: int, suggest: Callable[[int, np.ndarray], np.ndarray]
+) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` points: the initial design still ``queue``d first, then ``suggest(k, pending)`` for
+    the other ``k`` (told the queued ones as pending); also the queue left."""
+    out = np.empty((n, queue.shape[1]))
+    k = min(n, len(queue))
+    out[:k] = queue[:k]
+    if k < n:
+        out[k:] = suggest(n - k, out[:k])
+    return out, queue[k:]
 
 
 class BayesianOptimization(Optimizer):
@@ -158,12 +172,7 @@ class BayesianOptimization(Optimizer):
 
     def _ask_unthreaded(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         self._update_trust_region()
-        out = np.empty((n, self.dim))
-        k = min(n, len(self._init_queue))
-        out[:k] = self._init_queue[:k]
-        self._init_queue = self._init_queue[k:]
-        if k < n:
-            out[k:] = self._suggest(n - k, out[:k])
+        out, self._init_queue = queued_then_suggested(self._init_queue, n, self._suggest)
         return out, np.zeros((n, 2), np.int64)
 
     def _suggest(self, n: int, also_pending: np.ndarray) -> np.ndarray:

@@ -22,7 +22,13 @@ from services.optimizers._base import MAX_POPULATION, Optimizer, _check_number, 
 from services.optimizers._codec import decode_array, encode_array
 from services.optimizers._gp import constant_liar_batch, fit_gp
 from services.optimizers._pareto import finite_objectives
-from services.optimizers.bo import MAX_CANDIDATES, MAX_FIT_ITERATIONS, MAX_TRAIN, latin_hypercube
+from services.optimizers.bo import (
+    MAX_CANDIDATES,
+    MAX_FIT_ITERATIONS,
+    MAX_TRAIN,
+    latin_hypercube,
+    queued_then_suggested,
+)
 
 
 def chebyshev(F: np.ndarray, w: np.ndarray, rho: float) -> np.ndarray:
@@ -87,12 +93,7 @@ class ParEGO(Optimizer):
 
         # NOTE: one BLAS thread, as in `bo`: faster for these small matrices and machine-independent.
         with threadpool_limits(limits=1, user_api="blas"):
-            out = np.empty((n, self.dim))
-            k = min(n, len(self._init_queue))
-            out[:k] = self._init_queue[:k]
-            self._init_queue = self._init_queue[k:]
-            if k < n:
-                out[k:] = self._suggest(n - k, out[:k])
+            out, self._init_queue = queued_then_suggested(self._init_queue, n, self._suggest)
         return out, np.zeros((n, 2), np.int64)
 
     def _suggest(self, n: int, also_pending: np.ndarray) -> np.ndarray:
