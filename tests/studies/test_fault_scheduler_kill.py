@@ -8,8 +8,6 @@ last one finishes it. The final sequences (numbers, gains, costs) must be equal.
 
 from __future__ import annotations
 
-import time
-
 import pytest
 from sqlalchemy import select
 
@@ -19,7 +17,8 @@ from services.store.models import Study, Trial
 from services.store.testing import migrated_store
 from services.studies.scheduler import Scheduler
 from services.studies.service import create_study
-from services.studies.testing import hushtune, kill9, python_env, short_spec, stop
+from services.studies.testing import short_spec
+from tests.studies.helpers import kill_schedulers_until_done
 
 N, BATCH = 18, 6
 
@@ -52,42 +51,13 @@ def test_killed_scheduler_resumes_every_algorithm_identically(tmp_path, local_po
     store = migrated_store(url)
     with store.transaction(write=True) as s:
         victims = {alg: create_study(s, _spec(f"victim-{alg}", alg)).id for alg in ALGORITHMS}
-    env = python_env(HUSHTUNE_LEASE_TTL_S="1.5", HUSHTUNE_POLL_INTERVAL_S="0.2")
     killed: dict[str, int] = {}
-    deadline = time.monotonic() + 240
-    while time.monotonic() < deadline:
-        with store.transaction() as s:
-            open_ids = list(s.scalars(select(Study.id).where(Study.status.in_(("queued", "running")))))
-        if not open_ids:
-            break
-        proc = hushtune(
-            "scheduler",
-            "--db",
-            url,
-            "--until-idle",
-            "--workers",
-            "1",
-            "--chunk-size",
-            "2",
-            env=env,
-            log=tmp_path / "scheduler.log",
-        )
-        target = None
-        while proc.poll() is None and time.monotonic() < deadline:
-            with store.transaction() as s:
-                for alg, sid in victims.items():
-                    st = s.get(Study, sid)
-                    assert st is not None
-                    # Mid-study and mid-generation: some of generation 2 done, not all of it.
-                    if alg not in killed and st.status == "running" and BATCH + 2 <= st.n_done < 2 * BATCH:
-                        target = alg
-                        killed[alg] = st.n_done
-                        break
-            if target:
-                kill9(proc)
-                break
-            time.sleep(0.01)
-        stop(proc)
+    open_ids = kill_schedulers_until_done(
+        store, url, victims, chunk_size=2, log=tmp_path / "scheduler.log", deadline_s=240,
+        # Mid-study and mid-generation: some of generation 2 done, not all of it.
+        kill_when=lambda st: st.status == "running" and BATCH + 2 <= st.n_done < 2 * BATCH,
+        on_kill=lambda alg, st: killed.__setitem__(alg, st.n_done),
+    )  # fmt: skip
     assert not open_ids, (tmp_path / "scheduler.log").read_text()[-3000:]
 
     with store.transaction(write=True) as s:

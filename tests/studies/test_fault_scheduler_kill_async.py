@@ -13,18 +13,15 @@ the middle of its budget, until a last one finishes every study. Then:
 
 from __future__ import annotations
 
-import time
-
 import pytest
-from sqlalchemy import select
 
 from hushtune.names import MULTI_OBJECTIVE_ALGORITHMS
 from services.optimizers import ALGORITHMS as _ALL
 from services.store.models import Study
 from services.store.testing import migrated_store
 from services.studies.service import create_study
-from services.studies.testing import hushtune, kill9, python_env, stop
 from tests.studies.async_helpers import async_spec, check_replay, recorded
+from tests.studies.helpers import kill_schedulers_until_done
 
 # Asynchronous tells exist for the single-objective methods (the spec refuses the others).
 ALGORITHMS = tuple(a for a in _ALL if a not in MULTI_OBJECTIVE_ALGORITHMS)
@@ -41,42 +38,12 @@ def test_killed_scheduler_resumes_async_studies_from_the_recorded_order(tmp_path
         victims = {
             alg: create_study(s, async_spec(f"victim-{alg}", alg, N, median_s=0.05)).id for alg in ALGORITHMS
         }
-    env = python_env(HUSHTUNE_LEASE_TTL_S="1.5", HUSHTUNE_POLL_INTERVAL_S="0.2")
     at_kill: dict[str, list[tuple]] = {}
-    deadline = time.monotonic() + 300
-    open_ids = list(victims.values())
-    while time.monotonic() < deadline:
-        with store.transaction() as s:
-            open_ids = list(s.scalars(select(Study.id).where(Study.status.in_(("queued", "running")))))
-        if not open_ids:
-            break
-        proc = hushtune(
-            "scheduler",
-            "--db",
-            url,
-            "--until-idle",
-            "--workers",
-            "1",
-            "--chunk-size",
-            "1",
-            env=env,
-            log=tmp_path / "scheduler.log",
-        )
-        target = None
-        while proc.poll() is None and time.monotonic() < deadline:
-            with store.transaction() as s:
-                for alg, sid in victims.items():
-                    st = s.get(Study, sid)
-                    assert st is not None
-                    if alg not in at_kill and st.status == "running" and 5 <= st.n_done <= N - 6:
-                        target = alg
-                        break
-            if target:
-                kill9(proc)
-                at_kill[target] = recorded(store, victims[target])
-                break
-            time.sleep(0.01)
-        stop(proc)
+    open_ids = kill_schedulers_until_done(
+        store, url, victims, chunk_size=1, log=tmp_path / "scheduler.log", deadline_s=300,
+        kill_when=lambda st: st.status == "running" and 5 <= st.n_done <= N - 6,
+        on_kill=lambda alg, st: at_kill.__setitem__(alg, recorded(store, victims[alg])),
+    )  # fmt: skip
     assert not open_ids, (tmp_path / "scheduler.log").read_text()[-3000:]
     assert set(at_kill) == set(ALGORITHMS), sorted(at_kill)
 
